@@ -33,9 +33,11 @@ def test_visibility_range_and_fault_flags():
 
 def test_obstacle_appears_at_its_time_to_collision():
     w = _world(ObstacleSpec(100.0, appear_ttc=1.0))
-    before = w.update(0.0, _u(89.0))  # 11 m at 10 m/s: 1.1 s away
+    # time to collision from the front bumper (2.4 m ahead of the CG) to the near edge (1 m
+    # before the centre): at station 86 the gap is 10.6 m, 1.06 s at 10 m/s; at 87, 0.96 s
+    before = w.update(0.0, _u(86.0))
     assert before["automation_obstacles"] == () and before["human_obstacles"] == ()
-    after = w.update(0.1, _u(90.5))
+    after = w.update(0.1, _u(87.0))
     assert "appear:0" in after["event"]
     assert [o.index for o in after["human_obstacles"]] == [0] == [o.index for o in after["automation_obstacles"]]
 

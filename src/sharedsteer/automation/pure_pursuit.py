@@ -318,7 +318,9 @@ class EvasionController:
         cl = self.road.centerline
         station, n = cl.to_frenet(float(x), float(y))
         station, n = float(station), float(n)
-        if self.mode is EvasionMode.OFF:
+        if self.mode is not EvasionMode.EVADING:
+            # also from the take-over request: while it still holds the wheel, the automation
+            # evades a new obstacle (a driver who has not pressed the button yet is not steering)
             reason = self._trigger(station, perceived_obstacles)
             if reason:
                 self.mode = EvasionMode.EVADING

@@ -61,8 +61,24 @@ class DriverParams:
 
     # reaction
     reaction_floor: float = param(0.3, "s", _RT + ": fastest steering latency about 0.3 s", positive=True)
-    reaction_expected: float = param(0.72, "s", _RT + ": 0.70-0.75 s when expected", positive=True)
-    reaction_surprise: float = param(1.35, "s", _RT + ": 1.25 s unexpected, 1.5 s surprise", positive=True)
+    reaction_expected: float = param(0.5, "s", "spec 3.3.2.4: Manual Driving drivers' setpoint passed 5 degrees 0.50 s "
+                                     "after an expected-but-sudden obstacle appeared; " + _RT + " give 0.70-0.75 s for "
+                                     "braking, which adds the foot's movement", positive=True)
+    reaction_surprise: float = param(1.1, "s", _RT + ": 1.25 s unexpected, 1.5 s surprise for braking, less the "
+                                     "0.2-0.4 s the foot needs (chosen); steering needs no such movement", positive=True)
+    haptic_threshold: float = param(1.0, "N m", "chosen: a wheel torque clearly above the centering feel, "
+                                    "which the driver notices as the automation acting", positive=True)
+    haptic_reaction: float = param(0.18, "s", "chosen: median onset of a voluntary response to a torque on the "
+                                   "hands (tactile simple reactions about 0.15 s, faster than visual ones; spec "
+                                   "3.3.2.4 measured driver lags of 0.14-0.24 s behind the automation in the "
+                                   "coupled schemes)", positive=True)
+    relaxed_grip: float = param(0.5, "-", "chosen: a driver going along with the wheel relaxes its grip (3.2.4) to this "
+                                "fraction of the unloaded impedance (Table 3.1 Manual Driving: 3.8 N m/rad, 0.56 N m s/rad)",
+                                positive=True)
+    haptic_quiet_time: float = param(1.0, "s", "chosen: a torque episode ends after the wheel has been "
+                                     "quiet (below half the threshold) this long", positive=True)
+    haptic_floor: float = param(0.1, "s", "chosen: the fastest voluntary response to a felt torque "
+                                "(long-latency reflexes take 50-100 ms)", positive=True)
     reaction_sigma: float = param(0.25, "-", "chosen: lognormal log-sd of the onset delay", positive=True)
     takeover_median: float = param(1.1, "s", "chosen: button press after a take-over request (3.3.1.4 gives no value)", positive=True)
     # steering
@@ -186,6 +202,8 @@ class DriverState:
     believes_in_control: float = 1.0
     last_felt_torque: float = 0.0
     held_load: float = 0.0                          # sustained torque the arms hold (N m)
+    effort: float = 0.0                             # torque the driver's own arms exert (N m)
+    arm: tuple = (3.8, 0.56)                        # last arm stiffness and damping applied
     last_time: float | None = None
     seen: dict = field(default_factory=dict)        # key -> first time seen
     pending: list = field(default_factory=list)
@@ -195,6 +213,10 @@ class DriverState:
     reengage_key: int = -1
     last_tor_seen: bool = False
     authority_time: float = 0.0                     # incident-free time the automation has steered
+    automation_experienced: bool = False            # has felt or seen an automation act
+    torque_noticed: bool = False                    # a torque onset is being reacted to
+    following: bool = False                         # going along with the torque the wheel carries
+    torque_quiet_since: float | None = None         # when the wheel's torque last fell quiet
 
 
 class SyntheticDriver:
@@ -236,12 +258,17 @@ class SyntheticDriver:
         s.two_point, s.setpoint, s.co_contraction, s.hands_on = TwoPointState(), 0.0, 0.0, True
         s.seen, s.pending, s.avoiding, s.suspect_automation = {}, [], {}, set()
         s.last_time, s.button_hold, s.reengage_key, s.last_tor_seen = None, -1.0, -1, False
+        s.effort, s.arm = 0.0, (3.8, 0.56)
+        s.torque_noticed, s.following, s.torque_quiet_since = False, False, None
 
     # -- perception helpers ---------------------------------------------------------------
     def _onset_delay(self) -> float:
         p, s = self.p, self.state
         median = p.reaction_expected + (p.reaction_surprise - p.reaction_expected) * (1.0 - s.expectancy)
-        median *= 1.0 + p.vigilance_effect * (1.0 - s.vigilance) + p.complacency_effect * s.trust
+        # complacency needs an automation to rely on: a driver who never felt or saw one act
+        # (Manual Driving) does not wait for it
+        reliance = s.trust if s.automation_experienced else 0.0
+        median *= 1.0 + p.vigilance_effect * (1.0 - s.vigilance) + p.complacency_effect * reliance
         draw = median * math.exp(self.rng.normal(0.0, p.reaction_sigma))
         return max(p.reaction_floor, draw)
 
@@ -298,6 +325,7 @@ class SyntheticDriver:
         dt = self.period if s.last_time is None else max(obs.time - s.last_time, 1e-6)
         s.last_time = obs.time
         automation_acting = abs(obs.felt_torque) > 0.3 or obs.engaged_symbol
+        s.automation_experienced = s.automation_experienced or automation_acting
 
         # experience: expectancy of obstacles, familiarity with torque, vigilance, trust
         s.expectancy = p.instructed_expectancy + (s.expectancy - p.instructed_expectancy) * math.exp(-dt / p.expectancy_time)
@@ -328,6 +356,23 @@ class SyntheticDriver:
                 if ev.kind == "take_over":
                     ev.due = min(ev.due, obs.time + p.reaction_expected)
 
+        # feel: the onset of a torque on the wheel is an event too, reacted to faster than a
+        # sight; once it has faded the next onset is a new one
+        if abs(obs.felt_torque) >= p.haptic_threshold:
+            s.torque_quiet_since = None
+            if not s.torque_noticed:
+                s.torque_noticed = True
+                delay = max(p.haptic_floor, p.haptic_reaction * math.exp(self.rng.normal(0.0, p.reaction_sigma)))
+                s.pending.append(_Pending("torque", obs.time + delay))
+        elif s.torque_noticed and abs(obs.felt_torque) < 0.5 * p.haptic_threshold:
+            # the episode ends when the wheel has been quiet for a while, not when the wheel
+            # momentarily catches up with the automation in the middle of its manoeuvre
+            if s.torque_quiet_since is None:
+                s.torque_quiet_since = obs.time
+            elif obs.time - s.torque_quiet_since >= p.haptic_quiet_time:
+                s.torque_noticed, s.following, s.torque_quiet_since = False, False, None
+                s.pending = [e for e in s.pending if e.kind != "torque"]
+
         button = False
         # act on due events
         for ev in [e for e in s.pending if e.due <= obs.time]:
@@ -336,11 +381,17 @@ class SyntheticDriver:
                 o = visible[ev.key]
                 side = self._choose_side(obs, o)
                 target = o.lateral_offset + side * (o.half_width + self.half_width + p.evasion_margin)
+                # an obstacle beside the lane needs no move towards it: the lane already clears
+                target = max(target, self.lane_offset) if side > 0 else min(target, self.lane_offset)
                 reach = o.station - o.half_width - self.half_length - p.evasion_margin
                 leave = o.station + o.half_width + self.half_length
                 s.avoiding[ev.key] = (side, target, obs.station, o.station, reach, leave)
             elif ev.kind == "take_over" and obs.take_over_request:
                 button = True
+            elif ev.kind == "torque" and s.torque_noticed:
+                # the wheel is being steered: a driver who trusts the automation goes along with
+                # it (relaxes and lets the wheel turn), one who does not holds its course
+                s.following = bool(self.rng.random() < s.trust)
             elif ev.kind == "intervene":
                 if obs.engaged_symbol:
                     button = True
@@ -391,20 +442,21 @@ class SyntheticDriver:
         px, py = self.centerline.to_cartesian(stations, np.array(offsets))
         near = visual_angle(float(px[0]), float(py[0]), obs.x, obs.y, obs.heading)
         farang = visual_angle(float(px[1]), float(py[1]), obs.x, obs.y, obs.heading)
-        s.two_point.setpoint = s.setpoint
         intended, _ = two_point_step(s.two_point, near, farang, dt, tp)
 
         # conviction: firm when avoiding something it sees; when lane keeping, the baseline,
         # lowered while the dashboard says the automation is engaged (the driver has delegated)
         if s.avoiding:
             conviction = 1.0
+        elif s.following:
+            conviction = 0.0
         else:
             conviction = p.baseline_conviction * (0.3 if obs.engaged_symbol else 1.0)
         error = intended - obs.steering_angle
         push = min(abs(obs.felt_torque) / p.co_contraction_torque, 1.0)
         # yielding: a trusting driver with no reason of its own lets the wheel go where it is
         # pushed: it stops correcting its path and its setpoint follows the wheel
-        yield_level = s.trust * (1.0 - conviction) * push
+        yield_level = (1.0 if s.following else s.trust) * (1.0 - conviction) * push
         opposing = -obs.felt_torque * math.copysign(1.0, error) if abs(error) > math.radians(2.0) else 0.0
         opposing = max(opposing, 0.0)
         target = (1.0 - yield_level) * min(1.0, opposing / p.co_contraction_torque)
@@ -412,6 +464,8 @@ class SyntheticDriver:
         onset = abs(obs.felt_torque - s.last_felt_torque) / dt
         s.last_felt_torque = obs.felt_torque
         target = min(1.0, target + p.startle_gain * onset * (1.0 - s.familiarity))
+        if s.following and not s.avoiding:
+            target = 0.0  # going along with the wheel: the voluntary relaxation overrides
         tau = p.co_contraction_time if target > s.co_contraction else p.relax_time
         s.co_contraction += (target - s.co_contraction) * min(dt / tau, 1.0)
 
@@ -421,19 +475,33 @@ class SyntheticDriver:
         k_now, _ = arm_impedance(s.held_load)
         lead = p.max_arm_torque / (k_now * (1.0 + s.co_contraction * (p.co_contraction_gain - 1.0)))
         new_sp = min(max(new_sp, obs.steering_angle - lead), obs.steering_angle + lead)
+        # the hands move at most max_setpoint_rate; the steering law keeps its own target, so
+        # a sudden large correction (the near-point jump of a new evasion path) is carried
+        # out over the next steps instead of being clipped away
+        s.two_point.setpoint = new_sp
         rate = (new_sp - s.setpoint) / dt
         rate = min(max(rate, -p.max_setpoint_rate), p.max_setpoint_rate)
         s.setpoint = s.setpoint + rate * dt
-        s.two_point.setpoint = s.setpoint
 
         # belief of being in control: the wheel moves with the driver's effort
         s.believes_in_control += (dt / 2.0) * ((1.0 if abs(error) < math.radians(10) else 0.0) - s.believes_in_control)
 
         if not s.hands_on:
+            s.arm, s.effort = (0.0, 0.0), 0.0
             return DriverAction(s.setpoint, 0.0, 0.0, 0.0, button)
         # Pick & Cole's load is a sustained offset torque: the arm adapts to the held load, not
         # to every vibration of the wheel
         s.held_load += (abs(obs.felt_torque) - s.held_load) * min(dt / p.load_time, 1.0)
-        k_h, b_h = arm_impedance(s.held_load)
+        # the muscles that produce the driver's own torque stiffen the arm as a held load does
+        # (the load in Pick & Cole is the torque the arms exert); the driver knows its effort
+        own = s.arm[0] * (s.setpoint - obs.steering_angle) + s.arm[1] * (rate - obs.steering_rate)
+        s.effort += (abs(own) - s.effort) * min(dt / p.co_contraction_time, 1.0)
+        if s.following and not s.avoiding:
+            # yielding by relaxing the grip (3.2.4): below the unloaded impedance
+            k_h, b_h = arm_impedance(0.0)
+            k_h, b_h = k_h * p.relaxed_grip, b_h * p.relaxed_grip
+        else:
+            k_h, b_h = arm_impedance(max(s.held_load, s.effort))
         gain = 1.0 + s.co_contraction * (p.co_contraction_gain - 1.0)
+        s.arm = (k_h * gain, b_h * gain)
         return DriverAction(s.setpoint, rate, k_h * gain, b_h * gain, button)

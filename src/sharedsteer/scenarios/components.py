@@ -47,6 +47,7 @@ class SchemeComponent(Component):
     def reset(self, rng):
         self.scheme.reset()
         self._button_was = False
+        self._cancelled_request = False
         self._tor_since = None
         self._next_beep = None
 
@@ -64,11 +65,18 @@ class SchemeComponent(Component):
         events = []
         pressed = bool(u["button"]) and not self._button_was
         self._button_was = bool(u["button"])
+        request = bool(u["automation_request"])
         if pressed:
             events.append("button")
             if self.scheme.offer(SchemeEvent.BUTTON, time):
                 events.append(f"state:{self.scheme.state}")
-        if u["automation_request"] and self.scheme.offer(SchemeEvent.AUTOMATION_REQUEST, time):
+                # the button cancels the request standing when it was pressed: the automation
+                # learns of the hand-back one sample later, and its old request must not
+                # re-engage it; only a new request (the signal low, then high) does
+                self._cancelled_request = request
+        if not request:
+            self._cancelled_request = False
+        if request and not self._cancelled_request and self.scheme.offer(SchemeEvent.AUTOMATION_REQUEST, time):
             events.append(f"state:{self.scheme.state}")
         if u["automation_done"] and self.scheme.offer(SchemeEvent.AUTOMATION_DONE, time):
             events.append(f"state:{self.scheme.state}")
@@ -283,11 +291,12 @@ class PurePursuitAutomation(Component):
         delta = out.road_wheel_angle if out.road_wheel_angle is not None else 0.0
         rate = (theta - self._last) / self.period
         self._last = theta
-        evading = out.mode is not EvasionMode.OFF
-        # extrapolate theta_A inside the next exchange with its last rate (the plant does)
+        evading = out.mode is EvasionMode.EVADING
+        # request while evading, done while requesting the take-over: a new evasion from the
+        # take-over request is a new request the scheme sees
         return {"automation_setpoint": theta, "automation_setpoint_rate": rate, "road_wheel_command": delta,
                 "automation_request": int(evading), "automation_done": int(out.take_over_request),
-                "confidence": 1.0 if evading else 0.25, "event": ";".join(events)}
+                "confidence": 1.0 if out.mode is not EvasionMode.OFF else 0.25, "event": ";".join(events)}
 
     def describe(self):
         from sharedsteer.params import values

@@ -46,7 +46,8 @@ class ObstacleSpec:
         Fault flags: the obstacle is not shown to that agent.
     appear_ttc : float
         0: present from the start. > 0: it appears (enters the road and stops at this position)
-        when the vehicle's time to reach it falls to ``appear_ttc`` (s) (3.2.6: 1 s; 1.5 s in
+        when the vehicle's time to collision - the gap from its front bumper to the obstacle's
+        near edge over its speed - falls to ``appear_ttc`` (s) (3.2.6: 1 s; 1.5 s in
         automation-fault trials).
     """
 
@@ -142,7 +143,7 @@ class Scenario:
         CSV with ``time`` and ``steering_angle`` (rad) to drive open loop instead of a driver.
     wheel_damping : float
         Viscous damping of the steering column (N m s/rad): motor back-EMF, amplifier and
-        friction. Chosen 3.0: the PI law of Table 2.1 (k_p = 110 N m/rad, k_i = 220 N m/(rad s)
+        friction. Default 1.0, chosen: the PI law of Table 2.1 (k_p = 110 N m/rad, k_i = 220 N m/(rad s)
         after the V -> N m conversion) needs B > J k_i / k_p = 0.28 N m s/rad to be stable on the
         bare wheel (Routh); B = 1 leaves its 4.4 Hz mode lightly damped (ratio 0.09 hands off,
         more with the arm's B_H), while much more damping would make the wheel sluggish under a

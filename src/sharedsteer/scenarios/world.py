@@ -80,7 +80,10 @@ class World(Component):
         human, auto, events, hit = [], [], [], 0
         for o in self.obstacles:
             ahead = o.spec.station - s
-            if not self.appeared[o.index] and 0.0 <= ahead <= o.spec.appear_ttc * speed:
+            # time to collision: the gap between the front bumper and the obstacle's near edge
+            # over the speed (the CG's distance would leave ~0.2 s less than 3.2.6's 1 s)
+            gap = ahead - o.half_length - 0.5 * self.length
+            if not self.appeared[o.index] and -o.half_length <= ahead and gap <= o.spec.appear_ttc * speed:
                 self.appeared[o.index] = True
                 events.append(f"appear:{o.index}")
             if not self.appeared[o.index]:

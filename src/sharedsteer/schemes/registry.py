@@ -58,11 +58,12 @@ def make_scheme(name: str) -> Scheme:
     # take-over request after the return to the lane centre; the button hands control back.
     # The button answers the take-over request only: 3.2.6 describes no way to switch the
     # automation off during its manoeuvre (and Decoupled drivers could not avoid the adversarial
-    # manoeuvre, 8/8 hits, which a working off-switch would have allowed).
+    # manoeuvre, 8/8 hits, which a working off-switch would have allowed). A new obstacle during
+    # the take-over request starts a new evasion: the automation still holds the wheel then.
     k_a = table_3_1_gains(name).automation_stiffness
     on = Coupling(kp=k_a, decoupled=(name == "decoupled"), automation_engaged=True, message="AUTOMATION IS ON")
     tor = Coupling(kp=k_a, decoupled=(name == "decoupled"), automation_engaged=True, message="TAKE OVER CONTROL")
     return Scheme(name, "driver", {"driver": Coupling(), "evasion": on, "take_over_request": tor},
                   {"driver": {REQ: "evasion"}, "evasion": {DONE: "take_over_request"},
-                   "take_over_request": {B: "driver"}},
+                   "take_over_request": {B: "driver", REQ: "evasion"}},
                   label=label, take_over_state="take_over_request")
