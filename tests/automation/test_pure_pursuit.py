@@ -154,3 +154,16 @@ def test_fault_settings_validation():
         AutomationFaults(missed_obstacles=(3,)).perceived([1, 2])
     assert AutomationFaults(missed_obstacles=(0, 2)).perceived(["a", "b", "c"]) == ["b"]
     assert AutomationFaults().time_available == 1.5
+
+
+def test_a_new_obstacle_during_the_take_over_request_starts_a_new_evasion(road):
+    ctl = EvasionController(road)
+    cl = road.centerline
+    ctl.mode = EvasionMode.TAKE_OVER_REQUEST  # back in the lane, the driver has not pressed yet
+    ctl.start_station = 0.0
+    x, y = cl.to_cartesian(500.0, road.ego_offset)
+    ox, oy = cl.to_cartesian(520.0, road.ego_offset)
+    out = ctl.step(0.0, float(x), float(y), float(cl.heading(500.0)),
+                   [type("O", (), {"x": float(ox), "y": float(oy)})()])
+    assert out.mode is EvasionMode.EVADING and not out.take_over_request
+    assert ctl.start_station == pytest.approx(500.0, abs=0.5)

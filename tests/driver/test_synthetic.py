@@ -123,3 +123,78 @@ def test_monitoring_driver_intervenes_only_when_the_automation_does_not_respond(
 
     assert pressed(0.0)        # the vehicle keeps heading at the obstacle: the driver takes over
     assert not pressed(0.05)   # turning clear: about 3 m aside at the obstacle by the decision point
+
+
+def _push_episode(driver, torque=8.0, seconds=1.0, wheel_rate=1.0):
+    """The automation turns the wheel to the left at ``wheel_rate`` rad/s with ``torque`` N m."""
+    out = []
+    for k in range(int(seconds / 0.01)):
+        t = k * 0.01
+        a = driver.act(_obs(t, 100.0 + k * 0.1, steering_angle=wheel_rate * t, steering_rate=wheel_rate,
+                            felt_torque=torque))
+        out.append((t, a, driver.state.following))
+    return out
+
+
+def test_a_felt_torque_is_answered_after_the_haptic_reaction_time_by_following_or_holding():
+    p = DriverParams(reaction_sigma=1e-6)
+    follower = _driver(p, state=DriverState(trust=1.0))    # draws below 1: always goes along
+    holder = _driver(p, state=DriverState(trust=0.0))      # draws never below 0: always holds
+    f, h = _push_episode(follower), _push_episode(holder)
+    # the decision falls at the haptic reaction time, far sooner than a visual reaction
+    start = next(t for t, a, following in f if following)
+    assert start == pytest.approx(p.haptic_reaction, abs=0.015) and start < 0.5 * p.reaction_expected
+    assert not any(following for _, _, following in h)
+    # the follower relaxes below the unloaded grip and lets its setpoint go with the wheel; the
+    # holder stiffens and keeps its lane
+    a_f, a_h = f[-1][1], h[-1][1]
+    assert a_f.arm_stiffness == pytest.approx(3.8 * p.relaxed_grip, rel=0.05)  # residual startle decays
+    assert a_f.driver_setpoint > 0.6 and abs(a_h.driver_setpoint) < 0.2
+    assert a_h.arm_stiffness > 3.0 * a_f.arm_stiffness
+
+
+def test_a_torque_episode_ends_only_after_the_wheel_was_quiet():
+    p = DriverParams(reaction_sigma=1e-6)
+    d = _driver(p, state=DriverState(trust=1.0))
+    _push_episode(d, seconds=0.5)
+    assert d.state.following
+    t0 = 0.5
+    for k in range(int(0.5 * p.haptic_quiet_time / 0.01)):  # a short lull: still the same episode
+        d.act(_obs(t0 + k * 0.01, 150.0 + k * 0.1, felt_torque=0.1))
+    assert d.state.following
+    for k in range(int(1.2 * p.haptic_quiet_time / 0.01)):
+        d.act(_obs(t0 + 0.5 + k * 0.01, 160.0 + k * 0.1, felt_torque=0.1))
+    assert not d.state.following and not d.state.torque_noticed
+
+
+def test_complacency_needs_an_automation_the_driver_has_experienced():
+    p = DriverParams(reaction_sigma=1e-6)
+    d = _driver(p, state=DriverState(trust=1.0, expectancy=1.0))
+    manual = d._onset_delay()
+    assert manual == pytest.approx(p.reaction_expected)  # Manual Driving: nothing to rely on
+    d.act(_obs(0.0, 100.0, felt_torque=2.0))
+    assert d._onset_delay() == pytest.approx(p.reaction_expected * (1.0 + p.complacency_effect), rel=1e-3)
+
+
+def test_an_obstacle_beside_the_lane_does_not_draw_the_driver_towards_it():
+    p = DriverParams(reaction_sigma=1e-6)
+    d = _driver(p)
+    o = SeenObstacle(key=0, station=140.0, lateral_offset=3.0, half_width=1.0)  # in the next lane
+    for k in range(200):
+        d.act(_obs(k * 0.01, 100.0 + k * 0.1, obstacles=(o,)))
+    assert 0 in d.state.avoiding
+    assert d._intended_offset(140.0) == pytest.approx(0.0)
+
+
+def test_a_sudden_large_correction_is_carried_out_at_the_hand_speed_limit():
+    # the near point jumps 2 m to the side: the steering law's demand exceeds what the hands can
+    # do in one step, and the setpoint keeps moving at max_setpoint_rate until it is met
+    p = DriverParams(reaction_sigma=1e-6)
+    d = _driver(p)
+    for k in range(5):  # lane keeping on a straight: nothing to correct
+        d.act(_obs(k * 0.01, 100.0 + k * 0.1))
+    d.state.avoiding[0] = (1.0, 2.0, 100.5, 110.0, 100.6, 115.0)  # a bend that starts right here
+    sps = [d.act(_obs(k * 0.01, 100.0 + k * 0.1)).driver_setpoint for k in range(5, 25)]
+    rates = np.diff(sps) / 0.01
+    assert np.max(rates) == pytest.approx(p.max_setpoint_rate, rel=1e-6)
+    assert np.sum(rates > 0.95 * p.max_setpoint_rate) >= 5

@@ -72,3 +72,27 @@ def test_dashboard_beeps_four_seconds_after_the_request_then_every_two_until_the
     assert msgs[50] == "LANE DEPARTURE" and msgs[49] == ""
     assert msgs[150] == "AUTOMATION IS ON" and msgs[400] == "TAKE OVER CONTROL" and msgs[1400] == ""
     assert beeps == [7.0, 9.0, 11.0]  # request at 3.0 s: 4 s, then every 2 s; button at 13.0 s
+
+
+def test_the_button_cancels_the_standing_request_until_a_new_one():
+    # the automation learns of the hand-back one sample late and still requests: that old
+    # request must not re-engage it; a new request (low, then high) does
+    comp = SchemeComponent(make_scheme("coupled_high"), lane_offset=-2.0, lane_departure_threshold=0.6)
+    comp.reset(None)
+    u = {"button": 0, "automation_request": 1, "automation_done": 0, "lateral_offset": -2.0, "gain_scale": 1.0}
+    assert comp.update(0.0, u)["scheme_state"] == "evasion"
+    assert comp.update(0.01, dict(u, automation_done=1))["scheme_state"] == "take_over_request"
+    out = comp.update(0.02, dict(u, automation_done=1, button=1))
+    assert out["scheme_state"] == "driver" and out["automation_engaged"] == 0
+    assert comp.update(0.03, dict(u, automation_done=1))["scheme_state"] == "driver"
+    assert comp.update(0.04, dict(u, automation_request=0))["scheme_state"] == "driver"
+    assert comp.update(0.05, u)["scheme_state"] == "evasion"
+
+
+def test_a_new_evasion_may_start_from_the_take_over_request():
+    s = make_scheme("decoupled")
+    s.handle(REQ)
+    s.handle(DONE)
+    assert s.take_over_request
+    s.handle(REQ)
+    assert s.state == "evasion" and s.coupling.decoupled and not s.take_over_request

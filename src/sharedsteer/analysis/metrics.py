@@ -447,6 +447,33 @@ def first_crossing(time, signal, level: float) -> float | None:
     return float(_interp_crossing(level, v[k - 1], v[k], t[k - 1], t[k]))
 
 
+def driver_lag(time, automation_setpoint, driver_setpoint, level: float = SETPOINT_THRESHOLD) -> float | None:
+    """Driver Lag T_H (s, spec 3.2.7 and Fig. 3.7): ``t1 - t0`` with ``t0`` the instant the
+    automation setpoint exceeds ``level`` (rad) and ``t1`` the instant the driver setpoint does.
+
+    Both signals are signed in the evasion direction. The driver's setpoint is measured from its
+    value at ``t0`` and searched from ``t0`` on: lane keeping on a curve may hold it above 5
+    degrees already (the spec's obstacles stood on straights, where the two readings agree).
+    None if either never crosses.
+
+    >>> t = np.arange(0.0, 3.0, 0.01)
+    >>> round(driver_lag(t, np.clip(t - 1.0, 0, 1), 0.2 + np.clip(t - 1.3, 0, 1), 0.1), 3)
+    0.3
+    """
+    t = np.asarray(time, dtype=float)
+    a = np.asarray(automation_setpoint, dtype=float)
+    h = np.asarray(driver_setpoint, dtype=float)
+    t0 = first_crossing(t, a, level)
+    if t0 is None:
+        return None
+    k = int(np.searchsorted(t, t0))
+    if k >= t.size:
+        return None
+    base = float(np.interp(t0, t, h))
+    t1 = first_crossing(t[k:], h[k:] - base, level)
+    return None if t1 is None else float(t1 - t0)
+
+
 def evasion_direction(excursion) -> float:
     """+1 for an evasion to the left, -1 to the right: the sign of the largest excursion."""
     e = np.asarray(excursion, dtype=float)
@@ -623,10 +650,9 @@ def obstacle_metrics(trajectory: Mapping[str, Any], centerline: Any, obstacles: 
                 metrics["peak_driver_setpoint"] = float(np.max(direction * driver["driver_setpoint"][w]))
                 metrics["peak_driver_torque"] = float(np.max(np.abs(driver["driver_torque"][w])))
                 if theta_a is not None:
-                    t0 = first_crossing(t[w], direction * theta_a[w], setpoint_threshold)
-                    t1 = first_crossing(t[w], direction * driver["driver_setpoint"][w], setpoint_threshold)
-                    if t0 is not None and t1 is not None:
-                        metrics["driver_lag"] = t1 - t0
+                    metrics["driver_lag"] = driver_lag(t[w], direction * theta_a[w],
+                                                       direction * driver["driver_setpoint"][w],
+                                                       setpoint_threshold)
         for k, v in metrics.items():
             row[k] = v if k in wanted else None
         rows.append(row)

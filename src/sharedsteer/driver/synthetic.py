@@ -86,7 +86,7 @@ class DriverParams:
     evasion_margin: float = param(0.8, "m", "chosen: clearance the driver aims for beyond obstacle and half its own width", nonnegative=True)
     evasion_return_distance: float = param(25.0, "m", "chosen: distance past the obstacle over which the driver returns to its lane", positive=True)
     max_setpoint_rate: float = param(math.radians(500.0), "rad/s", "REFERENCES.md s.2: peak steering rate about 500 deg/s", positive=True)
-    max_arm_torque: float = param(20.0, "N m", "chosen: the largest torque the driver's setpoint may demand through its arm impedance, K_H |theta_H - theta_S| (emergency steering torques of 15-30 N m); the setpoint cannot wind up without bound against a torque", positive=True)
+    max_arm_torque: float = param(35.0, "N m", "chosen: the largest torque the driver's setpoint may demand through its arm impedance, K_H |theta_H - theta_S|: part of the 40-60 N m two-handed maximal voluntary steering torque of seated adults, used when fighting the wheel; the setpoint cannot wind up without bound against a torque", positive=True)
     # arm
     co_contraction_gain: float = param(1.5, "-", "chosen: K_H and B_H multiply by up to this factor at full co-contraction, on top of the load-dependent fit through Table 3.1 (3.8 to 22 N m/rad), which already stiffens with the held load", positive=True)
     co_contraction_torque: float = param(3.0, "N m", "chosen: opposing torque that drives full co-contraction", positive=True)

@@ -1,0 +1,44 @@
+"""Issue acceptance for the virtual Chapter 3 study, on a reduced size (16 participants, 4 per
+group, seed 0; the full 64 are in docs/virtual-studies.md): the orderings of 3.3 must emerge from
+the mechanisms (no rule names a scheme or a fault)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from sharedsteer.studies.runner import run_study
+
+
+@pytest.fixture(scope="module")
+def ch3(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ch3")
+    run_study("ch3", out, participants=16, seed=0, workers=2, progress=False)
+    cells = json.loads((out / "summary.json").read_text())["conditions"]
+    return {(c["scheme"], c["automation_behavior"]): c for c in cells}
+
+
+def _rate(cell):
+    return cell["hits"] / cell["obstacles"]
+
+
+def test_hits_with_intended_automation_fall_as_automation_authority_rises(ch3):
+    manual, low = _rate(ch3["manual", "manual"]), _rate(ch3["coupled_low", "intended"])
+    high, dec = _rate(ch3["coupled_high", "intended"]), _rate(ch3["decoupled", "intended"])
+    assert manual > low > high >= dec
+
+
+def test_hits_with_adversarial_automation_rise_as_driver_authority_falls(ch3):
+    low, high, dec = (_rate(ch3[s, "adversarial"]) for s in ("coupled_low", "coupled_high", "decoupled"))
+    assert dec >= high > low
+
+
+def test_peak_driver_torque_is_highest_in_coupled_high(ch3):
+    torque = {s: ch3[s, "manual" if s == "manual" else "intended"]["peak_driver_torque_mean"]
+              for s in ("manual", "coupled_low", "coupled_high", "decoupled")}
+    assert max(torque, key=torque.get) == "coupled_high"
+
+
+def test_decoupled_drivers_lag_the_automation_more_than_coupled_high_drivers(ch3):
+    assert ch3["decoupled", "intended"]["driver_lag_mean"] > ch3["coupled_high", "intended"]["driver_lag_mean"] > 0
