@@ -84,6 +84,19 @@ def test_automatic_drives_the_chapter2_track_with_the_nmpc_and_hits_no_perceived
     assert np.abs(log.channel("automation_torque")).max() <= 66.0 + 1e-9  # motor limit
 
 
+def test_haptic_shared_control_with_the_hands_off_drives_as_automatic_does(tmp_path):
+    # the same NMPC and the same Table 2.1 gains: with nobody on the wheel the two schemes are one
+    # closed loop, and it must stay on the road (a prediction from the measured wheel rate once
+    # took it 48 m off the track)
+    offsets = {}
+    for scheme in ("automatic", "hsc"):
+        out = tmp_path / f"{scheme}.parquet"
+        build_run("ch2", scheme=scheme, seed=1, driver="none", duration=30.0, out=out).run()
+        offsets[scheme] = read_log(out).channel("lateral_offset")
+    assert np.abs(offsets["hsc"]).max() < 5.0
+    np.testing.assert_allclose(offsets["hsc"], offsets["automatic"], atol=1e-6)
+
+
 def test_automatic_on_the_chapter3_road_performs_a_pure_pursuit_evasion(tmp_path):
     out = tmp_path / "evasion.parquet"
     run = build_run("ch3", scheme="automatic", out=out)

@@ -290,13 +290,13 @@ def build_run(scenario: Scenario | str, *, scheme: str = "manual", seed: int = 0
 
         model = ocp_model(scenario.vehicle, scenario.speed)
         if planner is None:
-            # when a driver holds or shares the wheel the vehicle does not follow the plan exactly:
-            # plan from the measured state (automation docs), not from the plan's own prediction
-            shared = scheme != "automatic"
+            # every scheme predicts the delivery state with the active plan, also when a driver
+            # shares the wheel: holding the measured (oscillating) wheel rate over t_s instead
+            # made the shared closed loop diverge (docs/automation.md)
             # on the virtual clock a slow solve costs no simulated time: no wall-clock timeout, so
             # the same seed gives the same run however loaded the machine is
             timing = {} if clock == "wall" else {"timeout": VIRTUAL_SOLVE_TIMEOUT}
-            base = NMPCSettings(predict_with="measured", **timing) if shared else NMPCSettings(**timing)
+            base = NMPCSettings(**timing)
             settings = active_safety_settings(base) if scheme == "active_safety" else base
             planner = NMPCPlanner(cl, model, settings, steering_ratio=vehicle.steering_ratio)
         auto = b.add(NmpcAutomation(planner, ActiveSafetySupervisor(cl, model), steering_ratio=vehicle.steering_ratio,
