@@ -2,15 +2,31 @@
 
 The model equations are not written a second time: the tire, slip, load and bicycle equations are
 the ``.symbolic`` (CasADi) variants of the same model functions the Python estimators compile with
-numba, and CasADi's code generator turns them into plain C (only ``<math.h>``). The small driver
-written here sequences them exactly as :mod:`sharedsteer.rackforce.kernels` does (zero-order hold,
-Euler sub-steps bounded by the bicycle's eigenvalue bound, forces cached from the evaluation),
-and the tests compile it with gcc and check it against the Python implementation to 1e-9.
+numba, and a small emitter here turns their CasADi expression graphs into straight-line
+``static inline`` C (only ``<math.h>``). The driver written here sequences them exactly as
+:mod:`sharedsteer.rackforce.kernels` does (zero-order hold, Euler sub-steps bounded by the
+bicycle's eigenvalue bound, forces cached from the evaluation), and the tests compile it with gcc
+and check it against the Python implementation to 1e-9.
+
+Two exact rewrites are applied while the expressions are built, so that a sample costs few
+``<math.h>`` calls (:func:`exact_tan`, tested against the ``atan2``/``tan`` form):
+
+* ``tan(atan2(y, x) - d) = (y cos d - x sin d)/(x cos d + y sin d)`` and
+  ``tan(atan2(y, x)) = y/x``: the tire models take ``tan`` of the slip angles of
+  ``bicycle_slip_angles``, which are arctangents, so the brush step needs no ``atan2`` and no
+  ``tan`` at all (the front slip angle itself is computed only for ``rf_step``'s ``out``); the
+  linear tire's force is ``-C alpha``, so its step keeps the two ``atan2`` and loses the ``tan``;
+* the cosine and sine of the steering angle and of the lateral slope and the cosine of the
+  longitudinal slope are computed once per sample, when the sample arrives, and held in the state
+  with the inputs, so the Euler sub-steps of the following interval reuse them (the same values,
+  not an approximation). A brush sample then costs two ``sincos`` (gcc merges each pair) and one
+  ``cos``.
 
 C API (prefix ``rf_``)::
 
     typedef struct { double v, r, t_prev, delta_prev, u_prev, theta_prev, phi_prev, fyf, fyr;
-                     int started; } rf_state;
+                     int started;
+                     double cos_delta, sin_delta, cos_theta, sin_theta, cos_phi; } rf_state;
     void   rf_init(rf_state *s);
     double rf_step(rf_state *s, double t, double delta, double u, double theta, double phi,
                    double out[5]);   /* rack force, aligning moment, front slip, v, r */
@@ -20,6 +36,8 @@ C API (prefix ``rf_``)::
 
 from __future__ import annotations
 
+import types
+
 import casadi as ca
 
 from sharedsteer.errors import require_in
@@ -28,25 +46,154 @@ from sharedsteer.models.vehicle import bicycle_derivatives, bicycle_normal_loads
 from sharedsteer.params import as_kernel
 
 
+# --- exact rewrites while the CasADi expressions are built ---------------------------------------
+
+def exact_tan(x, trig=()):
+    """``tan(x)`` for a CasADi SX scalar, without ``atan2``/``tan`` where ``x`` is an arctangent.
+
+    ``tan(atan2(y, u)) = y/u`` (exact for ``u != 0``, any sign: ``tan`` has period pi), and
+    ``tan(atan2(y, u) - d) = (y cos d - u sin d)/(u cos d + y sin d)`` for a symbol ``d`` whose
+    cosine and sine are given in ``trig`` as ``(d, cos_d, sin_d)``: with
+    ``rho = hypot(y, u)``, ``cos(atan2(y, u)) = u/rho`` and ``sin(atan2(y, u)) = y/rho``, so the
+    identity holds for every ``(y, u) != (0, 0)`` and every ``d``, also ``u <= 0`` and large
+    ``|d|``; both sides are undefined where ``atan2(y, u) - d`` is an odd multiple of pi/2.
+    Anything else falls back to ``ca.tan``.
+    """
+    if isinstance(x, ca.SX) and x.is_scalar():
+        if x.op() == ca.OP_ATAN2:
+            return x.dep(0) / x.dep(1)
+        if x.op() == ca.OP_SUB and x.dep(0).op() == ca.OP_ATAN2:
+            y, u = x.dep(0).dep(0), x.dep(0).dep(1)
+            for d, cd, sd in trig:
+                if ca.is_equal(x.dep(1), d):
+                    return (y * cd - u * sd) / (u * cd + y * sd)
+    return ca.tan(x)
+
+
+def _cached_trig(fn, trig):
+    """``fn`` (``ca.sin`` or ``ca.cos``) that returns the given input symbol for the symbols of
+    ``trig`` (``(d, cos_d, sin_d)`` triples) instead of evaluating it again."""
+    def f(x):
+        for d, cd, sd in trig:
+            if isinstance(x, ca.SX) and ca.is_equal(x, d):
+                return cd if fn is ca.cos else sd
+        return fn(x)
+    return f
+
+
+def _rebound(model_function, **ops):
+    """The ``.symbolic`` variant of a model function with some math names replaced by ``ops``."""
+    f = model_function.symbolic
+    g = dict(f.__globals__)
+    g.update(ops)
+    return types.FunctionType(f.__code__, g, f.__name__, f.__defaults__, f.__closure__)
+
+
 def _functions(model: str, vehicle, settings):
+    """CasADi functions of one estimator step: forces, front slip angle, bicycle derivatives.
+
+    ``rf_forces(v, r, delta, cos_delta, sin_delta, u, cos_theta, cos_phi) -> (fyf, fyr, mzf)``,
+    ``rf_front_slip(v, r, delta, u) -> alpha_f``,
+    ``rf_deriv(v, r, u, sin_theta, fyf, fyr) -> (v_dot, r_dot)``.
+    """
     bp = as_kernel(vehicle.bicycle)
     tire = linear_tire if model == "linear" else brush_tire
     tf = as_kernel(vehicle.front_axle_linear if model == "linear" else vehicle.front_axle_brush)
     tr = as_kernel(vehicle.rear_axle_linear if model == "linear" else vehicle.rear_axle_brush)
-    v, r, d, u, th, ph = (ca.SX.sym(n) for n in ("v", "r", "delta", "u", "theta", "phi"))
-    a_f, a_r = bicycle_slip_angles.symbolic(v, r, d, u, bp)
-    fzf, fzr = bicycle_normal_loads.symbolic(th, bp)
-    c_phi = ca.cos(ph)
-    fzf = fzf * c_phi
-    fzr = fzr * c_phi
-    fyf, mzf, _t = tire.symbolic(a_f, fzf, tf)
-    fyr, _m, _t2 = tire.symbolic(a_r, fzr, tr)
-    # cse: common subexpressions of the composed model functions evaluated once
-    ev = ca.Function("rf_eval", [v, r, d, u, th, ph], [fyf, fyr, mzf, a_f], {"cse": True})
-    f1, f2 = ca.SX.sym("fyf"), ca.SX.sym("fyr")
-    vd, rd = bicycle_derivatives.symbolic(v, r, d, u, th, f1, f2, bp)
-    de = ca.Function("rf_deriv", [v, r, d, u, th, f1, f2], [vd, rd], {"cse": True})
-    return ev, de
+    names = ("v", "r", "delta", "cos_delta", "sin_delta", "u", "theta", "cos_theta", "sin_theta",
+             "cos_phi", "fyf", "fyr")
+    s = {n: ca.SX.sym(n) for n in names}
+    trig = ((s["delta"], s["cos_delta"], s["sin_delta"]), (s["theta"], s["cos_theta"], s["sin_theta"]))
+    ops = dict(tan=lambda x: exact_tan(x, trig), cos=_cached_trig(ca.cos, trig),
+               sin=_cached_trig(ca.sin, trig))
+    slip = _rebound(bicycle_slip_angles, **ops)
+    loads = _rebound(bicycle_normal_loads, **ops)
+    deriv = _rebound(bicycle_derivatives, **ops)
+    tire_f = _rebound(tire, **ops)
+    v, r, d, u = s["v"], s["r"], s["delta"], s["u"]
+    a_f, a_r = slip(v, r, d, u, bp)
+    fzf, fzr = loads(s["theta"], bp)
+    fzf = fzf * s["cos_phi"]
+    fzr = fzr * s["cos_phi"]
+    fyf, mzf, _t = tire_f(a_f, fzf, tf)
+    fyr, _m, _t2 = tire_f(a_r, fzr, tr)
+    vd, rd = deriv(v, r, d, u, s["theta"], s["fyf"], s["fyr"], bp)
+
+    def fn(name, ins, outs):
+        # cse: common subexpressions of the composed model functions evaluated once
+        return ca.Function(name, [s[n] for n in ins], [o for _, o in outs], list(ins),
+                           [n for n, _ in outs], {"cse": True})
+
+    return (fn("rf_forces", ("v", "r", "delta", "cos_delta", "sin_delta", "u", "cos_theta", "cos_phi"),
+               (("fyf", fyf), ("fyr", fyr), ("mzf", mzf))),
+            fn("rf_front_slip", ("v", "r", "delta", "u"), (("alpha_f", a_f),)),
+            fn("rf_deriv", ("v", "r", "u", "sin_theta", "fyf", "fyr"), (("v_dot", vd), ("r_dot", rd))))
+
+
+# --- CasADi expression graph -> straight-line C ---------------------------------------------------
+
+_BINARY = {ca.OP_ADD: "{0} + {1}", ca.OP_SUB: "{0} - {1}", ca.OP_MUL: "{0} * {1}",
+           ca.OP_DIV: "{0} / {1}", ca.OP_ATAN2: "atan2({0}, {1})",
+           # the numba/Python semantics of sharedsteer.models.backend: a if a > b else b
+           ca.OP_FMAX: "({0} > {1} ? {0} : {1})", ca.OP_FMIN: "({0} < {1} ? {0} : {1})"}
+_UNARY = {ca.OP_NEG: "-{0}", ca.OP_SQ: "{0} * {0}", ca.OP_TWICE: "2.0 * {0}",
+          ca.OP_ASSIGN: "{0}", ca.OP_FABS: "fabs({0})", ca.OP_SQRT: "sqrt({0})",
+          ca.OP_SIN: "sin({0})", ca.OP_COS: "cos({0})", ca.OP_TAN: "tan({0})",
+          ca.OP_ATAN: "atan({0})", ca.OP_EXP: "exp({0})", ca.OP_LOG: "log({0})",
+          ca.OP_TANH: "tanh({0})"}
+LIBM_CALLS = ("atan2", "sin", "cos", "tan", "atan", "sqrt", "exp", "log", "tanh")
+
+
+def _c_double(x: float) -> str:
+    x = float(x)
+    if x != x or x in (float("inf"), float("-inf")):
+        raise ValueError(f"non-finite constant {x} in the exported model")
+    return repr(x)
+
+
+def emit_c(fn: ca.Function) -> str:
+    """``static inline void name(double in..., double *out...)`` evaluating a scalar SX function.
+
+    One C statement per instruction of the CasADi algorithm (common subexpressions once), in
+    the order CasADi evaluates them, so the arithmetic is the expression graph's.
+    """
+    ins = [fn.name_in(i) for i in range(fn.n_in())]
+    outs = [fn.name_out(i) for i in range(fn.n_out())]
+    for i in range(fn.n_in()):
+        if fn.nnz_in(i) != 1:
+            raise ValueError(f"{fn.name()}: input {ins[i]} is not a scalar")
+    for i in range(fn.n_out()):
+        if fn.nnz_out(i) != 1:
+            raise ValueError(f"{fn.name()}: output {outs[i]} is not a scalar")
+    body, used, work = [], set(), set()
+    for k in range(fn.n_instructions()):
+        op = fn.instruction_id(k)
+        a = fn.instruction_input(k)
+        o = fn.instruction_output(k)
+        w = [f"w{j}" for j in a]
+        if op == ca.OP_INPUT:
+            used.add(a[0])
+            body.append(f"w{o[0]} = {ins[a[0]]};")
+        elif op == ca.OP_OUTPUT:
+            body.append(f"*{outs[o[0]]} = w{a[0]};")
+            continue
+        elif op == ca.OP_CONST:
+            body.append(f"w{o[0]} = {_c_double(fn.instruction_constant(k))};")
+        elif op in _BINARY:
+            body.append(f"w{o[0]} = {_BINARY[op].format(*w)};")
+        elif op in _UNARY:
+            body.append(f"w{o[0]} = {_UNARY[op].format(w[0])};")
+        else:
+            raise ValueError(f"{fn.name()}: CasADi operation {op} has no C form in the exporter")
+        work.add(o[0])
+    sig = ", ".join([f"double {n}" for n in ins] + [f"double *{n}" for n in outs])
+    lines = [f"static inline void {fn.name()}({sig}) {{"]
+    if work:
+        lines.append("  double " + ", ".join(f"w{j}" for j in sorted(work)) + ";")
+    lines += [f"  (void){ins[i]};" for i in range(len(ins)) if i not in used]
+    lines += ["  " + s for s in body]
+    lines.append("}")
+    return "\n".join(lines) + "\n"
 
 
 _DRIVER = r"""
@@ -62,41 +209,23 @@ _DRIVER = r"""
 #define RF_MIN_SPEED {min_speed!r}
 #define RF_STEP_FACTOR {step_factor!r}
 
+/* the last inputs are held until the next sample (zero-order hold), with their trigonometry */
 typedef struct {{
   double v, r, t_prev, delta_prev, u_prev, theta_prev, phi_prev, fyf, fyr;
   int started;
+  double cos_delta, sin_delta, cos_theta, sin_theta, cos_phi;
 }} rf_state;
-
-static void rf_eval_(double v, double r, double d, double u, double th, double ph, double res[4]) {{
-  const casadi_real *arg[6];
-  casadi_real *out[4];
-  casadi_real a[6];
-  int k;
-  a[0] = v; a[1] = r; a[2] = d; a[3] = u; a[4] = th; a[5] = ph;
-  for (k = 0; k < 6; ++k) arg[k] = a + k;
-  for (k = 0; k < 4; ++k) out[k] = res + k;
-  rf_eval(arg, out, 0, 0, 0);
-}}
-
-static void rf_deriv_(double v, double r, double d, double u, double th, double fyf, double fyr,
-                      double res[2]) {{
-  const casadi_real *arg[7];
-  casadi_real *out[2];
-  casadi_real a[7];
-  int k;
-  a[0] = v; a[1] = r; a[2] = d; a[3] = u; a[4] = th; a[5] = fyf; a[6] = fyr;
-  for (k = 0; k < 7; ++k) arg[k] = a + k;
-  out[0] = res; out[1] = res + 1;
-  rf_deriv(arg, out, 0, 0, 0);
-}}
 
 void rf_init(rf_state *s) {{
   s->v = 0.0; s->r = 0.0; s->t_prev = 0.0; s->delta_prev = 0.0; s->u_prev = 0.0;
   s->theta_prev = 0.0; s->phi_prev = 0.0; s->fyf = 0.0; s->fyr = 0.0; s->started = 0;
+  s->cos_delta = 1.0; s->sin_delta = 0.0; s->cos_theta = 1.0; s->sin_theta = 0.0; s->cos_phi = 1.0;
 }}
 
-static void rf_advance(rf_state *s, double dt) {{
-  double u, k, h, v, r, fyf, fyr, ev[4], dv[2];
+static inline void rf_advance(rf_state *s, double dt) {{
+  double u, k, h, v, r, fyf, fyr, mz, vd, rd;
+  const double d = s->delta_prev, cd = s->cos_delta, sd = s->sin_delta, cth = s->cos_theta;
+  const double sth = s->sin_theta, cph = s->cos_phi;
   long nsub, j;
   if (dt <= 0.0) return;
   u = s->u_prev > RF_MIN_SPEED ? s->u_prev : RF_MIN_SPEED;
@@ -106,35 +235,42 @@ static void rf_advance(rf_state *s, double dt) {{
   h = dt / (double)nsub;
   v = s->v; r = s->r; fyf = s->fyf; fyr = s->fyr;
   for (j = 0; j < nsub; ++j) {{
-    if (j > 0) {{
-      rf_eval_(v, r, s->delta_prev, u, s->theta_prev, s->phi_prev, ev);
-      fyf = ev[0]; fyr = ev[1];
-    }}
-    rf_deriv_(v, r, s->delta_prev, u, s->theta_prev, fyf, fyr, dv);
-    v += h * dv[0];
-    r += h * dv[1];
+    if (j > 0) rf_forces(v, r, d, cd, sd, u, cth, cph, &fyf, &fyr, &mz);
+    rf_deriv(v, r, u, sth, fyf, fyr, &vd, &rd);
+    v += h * vd;
+    r += h * rd;
   }}
   s->v = v; s->r = r;
 }}
 
-double rf_step(rf_state *s, double t, double delta, double u, double theta, double phi, double out[5]) {{
-  double ev[4], ue;
+static inline double rf_step_(rf_state *s, double t, double delta, double u, double theta, double phi,
+                              double *out) {{
+  double ue, fyf, fyr, mzf, af;
   if (s->started) rf_advance(s, t - s->t_prev);
   s->t_prev = t; s->delta_prev = delta; s->u_prev = u; s->theta_prev = theta; s->phi_prev = phi;
+  s->cos_delta = cos(delta); s->sin_delta = sin(delta);
+  s->cos_theta = cos(theta); s->sin_theta = sin(theta);
+  s->cos_phi = cos(phi);
   s->started = 1;
   ue = u > RF_MIN_SPEED ? u : RF_MIN_SPEED;
-  rf_eval_(s->v, s->r, delta, ue, theta, phi, ev);
-  s->fyf = ev[0]; s->fyr = ev[1];
+  rf_forces(s->v, s->r, delta, s->cos_delta, s->sin_delta, ue, s->cos_theta, s->cos_phi, &fyf, &fyr, &mzf);
+  s->fyf = fyf; s->fyr = fyr;
   if (out) {{
-    out[0] = RF_RACK_RATIO * ev[2]; out[1] = ev[2]; out[2] = ev[3]; out[3] = s->v; out[4] = s->r;
+    rf_front_slip(s->v, s->r, delta, ue, &af);
+    out[0] = RF_RACK_RATIO * mzf; out[1] = mzf; out[2] = af; out[3] = s->v; out[4] = s->r;
   }}
-  return RF_RACK_RATIO * ev[2];
+  return RF_RACK_RATIO * mzf;
 }}
 
-void rf_run(rf_state *s, long n, const double *t, const double *delta, const double *u,
-            const double *theta, const double *phi, double *rack_force) {{
+double rf_step(rf_state *s, double t, double delta, double u, double theta, double phi, double out[5]) {{
+  return rf_step_(s, t, delta, u, theta, phi, out);
+}}
+
+void rf_run(rf_state *s, long n, const double *restrict t, const double *restrict delta,
+            const double *restrict u, const double *restrict theta, const double *restrict phi,
+            double *restrict rack_force) {{
   long i;
-  for (i = 0; i < n; ++i) rack_force[i] = rf_step(s, t[i], delta[i], u[i], theta[i], phi[i], 0);
+  for (i = 0; i < n; ++i) rack_force[i] = rf_step_(s, t[i], delta[i], u[i], theta[i], phi[i], 0);
 }}
 """
 
@@ -149,22 +285,19 @@ def c_source(model: str, *, vehicle="midsize_suv", settings=None) -> str:
     require_in("model for C export", model, ("linear", "brush"))
     veh = resolve_vehicle(vehicle)
     st = settings if settings is not None else EstimatorSettings()
-    ev, de = _functions(model, veh, st)
-    cg = ca.CodeGenerator("rackforce_estimator.c", {"with_header": False, "casadi_real": "double",
-                                                    "with_export": False, "main": False,
-                                                    "prefix": "rfgen_"})
-    cg.add(ev)
-    cg.add(de)
+    funcs = _functions(model, veh, st)
     head = (f"/* sharedsteer rack force estimator ({model} tire, vehicle {veh.name}), C99.\n"
             f" * Generated by sharedsteer.rackforce.export_c; model equations from the CasADi\n"
-            f" * variants of sharedsteer.models (spec eq. 4.3-4.11, 4.17). Only <math.h> needed. */\n")
+            f" * variants of sharedsteer.models (spec eq. 4.3-4.11, 4.17). Only <math.h> needed.\n"
+            f" * tan of the arctangent slip angles in closed form (exact), see export_c.exact_tan. */\n"
+            f"#include <math.h>\n\n")
     b = veh.bicycle
     driver = _DRIVER.format(model=model, mass=float(b.mass), yaw_inertia=float(b.yaw_inertia),
                             lf=float(b.front_axle_distance), lr=float(b.rear_axle_distance),
                             cf=float(b.front_cornering_stiffness), cr=float(b.rear_cornering_stiffness),
                             rack=float(veh.rack_moment_ratio), min_speed=float(st.min_speed),
                             step_factor=float(st.step_factor))
-    return head + cg.dump() + driver
+    return head + "\n".join(emit_c(f) for f in funcs) + driver
 
 
 def build_shared_library(model: str, directory, *, vehicle="midsize_suv", settings=None,
