@@ -113,3 +113,16 @@ def test_pi_integral_is_the_sum_since_the_last_five_equal_samples(multiples):
         assert law.state.equal_count == run
         assert law.state.integral == pytest.approx(acc, abs=1e-15)
         assert tau == pytest.approx(e + acc)
+
+
+def test_the_integral_starts_at_the_engagement():
+    # 10 s of disagreement while the automation is off (k_i = 0) leave nothing behind: the first
+    # engaged sample's torque is the proportional term plus one sample of integral
+    integral, count = 0.0, 0.0
+    for _ in range(10_000):
+        _, integral, count = pi_law_step.numeric(0.5, 0.0, integral, count, 0.001, 0.0, 0.0,
+                                                 ENCODER_COUNT_RAD, 5.0, 66.0)
+    assert integral == 0.0
+    tau, integral, _ = pi_law_step.numeric(0.1, 0.0, integral, count, 0.001, 110.0, 220.0,
+                                           ENCODER_COUNT_RAD, 5.0, 66.0)
+    assert tau == pytest.approx(110.0 * 0.1 + 220.0 * 0.1 * 0.001)

@@ -116,7 +116,8 @@ def pi_law_step(setpoint, steering_angle, integral, equal_count, dt, kp, ki, tol
     equal samples including this one. ``t_eq`` is the latest sample at which the last
     ``equal_samples`` samples were all equal; the integral restarts from zero there, so it is
     exactly zero on every sample at which the five-sample condition holds and accumulates
-    ``e dt`` (rectangle rule, the error of this sample) on every other sample.
+    ``e dt`` (rectangle rule, the error of this sample) on every other sample. With ``k_i = 0``
+    (the automation not acting) the integral is held at zero, so it starts at an engagement.
 
     Parameters
     ----------
@@ -145,6 +146,10 @@ def pi_law_step(setpoint, steering_angle, integral, equal_count, dt, kp, ki, tol
     error = setpoint - steering_angle
     count = if_else(fabs(error) <= tolerance, equal_count + 1.0, 0.0)
     new_integral = if_else(count >= equal_samples, 0.0, integral + error * dt)
+    # no integral gain, no integral: while the automation is off (k_i = 0) the error between
+    # its background setpoint and the driver's wheel must not pile up, or the first sample
+    # after an engagement would carry seconds of it (the integral starts at the engagement)
+    new_integral = if_else(ki <= 0.0, 0.0, new_integral)
     torque = saturate_motor_torque(kp * error + ki * new_integral, max_torque)
     return torque, new_integral, count
 

@@ -397,6 +397,14 @@ class SyntheticDriver:
                     button = True
                     s.reengage_key = ev.key
                 s.hands_on = True
+                if ev.key in visible and ev.key in s.avoiding:
+                    # taking over: the side is chosen again from where the vehicle is now
+                    o = visible[ev.key]
+                    side = self._choose_side(obs, o)
+                    if side != s.avoiding[ev.key][0]:
+                        target = o.lateral_offset + side * (o.half_width + self.half_width + p.evasion_margin)
+                        target = max(target, self.lane_offset) if side > 0 else min(target, self.lane_offset)
+                        s.avoiding[ev.key] = (side, target, obs.station) + tuple(s.avoiding[ev.key][3:])
         # monitoring: the automation is steering (symbol lit) but the vehicle is not moving clear
         for key, o in visible.items():
             if key in s.suspect_automation or not obs.engaged_symbol or key not in s.avoiding:
@@ -447,7 +455,13 @@ class SyntheticDriver:
         # conviction: firm when avoiding something it sees; when lane keeping, the baseline,
         # lowered while the dashboard says the automation is engaged (the driver has delegated)
         if s.avoiding:
-            conviction = 1.0
+            # firm while its course would not clear an obstacle it is avoiding; a course that
+            # already clears it (the automation is taking the vehicle round) needs no fight
+            ahead = [visible[k] for k in s.avoiding if k in visible and visible[k].station > obs.station]
+            clear = bool(ahead) and all(
+                abs(self._predicted_offset_at(obs, o.station) - o.lateral_offset)
+                > o.half_width + self.half_width + 0.5 * p.evasion_margin for o in ahead)
+            conviction = 1.0 if not clear else (0.0 if s.following else p.baseline_conviction)
         elif s.following:
             conviction = 0.0
         else:
