@@ -198,3 +198,21 @@ def test_a_sudden_large_correction_is_carried_out_at_the_hand_speed_limit():
     rates = np.diff(sps) / 0.01
     assert np.max(rates) == pytest.approx(p.max_setpoint_rate, rel=1e-6)
     assert np.sum(rates > 0.95 * p.max_setpoint_rate) >= 5
+
+
+def test_no_fight_while_the_course_already_clears_the_obstacle():
+    # the driver avoids an obstacle 20 m ahead at its lane centre; the wheel is pushed. Already
+    # 2.5 m to the left it lets the push be (its course clears); still centred it holds firm
+    p = DriverParams(reaction_sigma=1e-6)
+    o = SeenObstacle(key=0, station=120.0, lateral_offset=0.0, half_width=0.5)
+    out = {}
+    for name, offset in (("clear", 2.5), ("in_line", 0.0)):
+        d = _driver(p, state=DriverState(trust=1.0))
+        d.state.seen[0] = 0.0
+        d.state.avoiding[0] = (1.0, 2.3, 90.0, 120.0, 116.0, 123.0)
+        for k in range(30):
+            a = d.act(_obs(k * 0.01, 100.0, lateral_offset=offset, obstacles=(o,), steering_angle=0.2,
+                           felt_torque=-4.0))
+        out[name] = (a, d.state.co_contraction)
+    assert out["in_line"][1] > 0.3 and out["clear"][1] < 0.1  # co-contraction against the push
+    assert out["in_line"][0].arm_stiffness > out["clear"][0].arm_stiffness

@@ -299,6 +299,12 @@ class SyntheticDriver:
             return math.copysign(1.0, obs.felt_torque)
         return 1.0 if room_left >= room_right else -1.0
 
+    def _passing_offset(self, o: SeenObstacle, side: float) -> float:
+        """Lateral offset (m) at which the driver passes ``o`` on ``side`` (+1 left): clear of it by
+        half its own width and its margin; an obstacle beside the lane needs no move towards it."""
+        target = o.lateral_offset + side * (o.half_width + self.half_width + self.p.evasion_margin)
+        return max(target, self.lane_offset) if side > 0 else min(target, self.lane_offset)
+
     def _intended_offset(self, station: float) -> float:
         """The driver's intended lateral offset at ``station``: its lane, bent around the obstacles
         it has decided to avoid (a smooth ramp to the passing offset before each, and back over
@@ -380,9 +386,7 @@ class SyntheticDriver:
             if ev.kind == "obstacle" and ev.key in visible:
                 o = visible[ev.key]
                 side = self._choose_side(obs, o)
-                target = o.lateral_offset + side * (o.half_width + self.half_width + p.evasion_margin)
-                # an obstacle beside the lane needs no move towards it: the lane already clears
-                target = max(target, self.lane_offset) if side > 0 else min(target, self.lane_offset)
+                target = self._passing_offset(o, side)
                 reach = o.station - o.half_width - self.half_length - p.evasion_margin
                 leave = o.station + o.half_width + self.half_length
                 s.avoiding[ev.key] = (side, target, obs.station, o.station, reach, leave)
@@ -402,9 +406,8 @@ class SyntheticDriver:
                     o = visible[ev.key]
                     side = self._choose_side(obs, o)
                     if side != s.avoiding[ev.key][0]:
-                        target = o.lateral_offset + side * (o.half_width + self.half_width + p.evasion_margin)
-                        target = max(target, self.lane_offset) if side > 0 else min(target, self.lane_offset)
-                        s.avoiding[ev.key] = (side, target, obs.station) + tuple(s.avoiding[ev.key][3:])
+                        s.avoiding[ev.key] = ((side, self._passing_offset(o, side), obs.station)
+                                              + tuple(s.avoiding[ev.key][3:]))
         # monitoring: the automation is steering (symbol lit) but the vehicle is not moving clear
         for key, o in visible.items():
             if key in s.suspect_automation or not obs.engaged_symbol or key not in s.avoiding:
