@@ -1,0 +1,31 @@
+"""Issue acceptance for the virtual Chapter 2 study, on a reduced size (4 participants, seed 0;
+the full 11 and the items not reproduced are in docs/virtual-studies.md)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from sharedsteer.studies.runner import run_study
+
+
+@pytest.fixture(scope="module")
+def ch2(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ch2")
+    run_study("ch2", out, participants=4, seed=0, workers=2, progress=False)
+    cells = json.loads((out / "summary.json").read_text())["conditions"]
+    return {(c["scheme"], c["fault"]): c for c in cells}
+
+
+def test_each_baseline_hits_exactly_what_is_hidden_from_it(ch2):
+    assert ch2["manual", "none"]["hits"] == 0 and ch2["automatic", "none"]["hits"] == 0
+    for cell in (ch2["manual", "human"], ch2["automatic", "automation"]):
+        assert cell["hits"] == cell["obstacles"] > 0
+
+
+def test_every_shared_scheme_covers_some_faults_of_the_other_agent(ch2):
+    for scheme in ("active_safety", "autopilot", "hsc"):
+        for fault in ("human", "automation"):
+            cell = ch2[scheme, fault]
+            assert cell["hits"] < cell["obstacles"], (scheme, fault)
