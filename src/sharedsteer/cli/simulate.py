@@ -48,7 +48,13 @@ def _demo(args) -> int:
     print(f"   log: {log}  (inspect: sharedsteer log info {log})")
     print(f"2. A reduced virtual Chapter 2 study: {args.participants} synthetic participant(s), every condition "
           "(three runs each, two human and two automation faults per run) and the Automatic baseline")
-    result = run_study("ch2", out / "ch2_study", participants=args.participants, seed=args.seed,
+    study_dir = out / "ch2_study"
+    if study_dir.exists():
+        # the demo shows what this code does: a study left by an earlier version is not resumed
+        import shutil
+
+        shutil.rmtree(study_dir)
+    result = run_study("ch2", study_dir, participants=args.participants, seed=args.seed,
                        workers=args.workers, progress=not args.no_progress)
     cells = result.summary["conditions"]
     print("   obstacle hits, virtual (published Tables 2.2-2.3):")
