@@ -54,6 +54,8 @@ def main(argv=None) -> int:
     ap.add_argument("--baseline", type=float, default=0.0, metavar="SECONDS",
                     help="first time an empty 1 kHz clock loop for this long: the misses the machine itself causes")
     ap.add_argument("--out", default="/tmp/sharedsteer_realtime_benchmark.parquet", help="run log")
+    ap.add_argument("--lateness-out", default=None, metavar="NPY",
+                    help="also save every tick's lateness (s) as a .npy array (where the misses fall)")
     args = ap.parse_args(argv)
 
     from sharedsteer.cli.drive import set_realtime_priority
@@ -106,6 +108,8 @@ def main(argv=None) -> int:
         pw.stop()
     server.stop()
     t = res.timing
+    if args.lateness_out:
+        np.save(args.lateness_out, rr.clock.lateness)
     df = pd.read_parquet(args.out)
     sim_latency = df.device_latency.to_numpy() * 1e3
     rig = None
@@ -120,6 +124,9 @@ def main(argv=None) -> int:
         "ticks": t["ticks"], "deadline_misses": t["deadline_misses"],
         "deadline_miss_percent": 100.0 * t["deadline_miss_fraction"],
         "period_error_p99_ms": t["period_error_p99_ms"], "period_error_max_ms": t["period_error_max_ms"],
+        "lateness_p99_ms": t["lateness_p99_ms"], "lateness_max_ms": t["lateness_max_ms"],
+        "spin_threshold_ms": t["spin_threshold_ms"], "simulator_cpu_percent": t["process_cpu_percent"],
+        "gc_collections": t["gc_collections"], "gc_time_max_ms": t["gc_time_max_ms"],
         "rig_input_to_torque_ms": rig["latency_ms"] if rig else None,
         "sim_packet_age_at_torque_ms": {"median": float(np.nanmedian(sim_latency)),
                                      "p99": float(np.nanpercentile(sim_latency, 99))},

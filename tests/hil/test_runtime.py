@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 from sharedsteer.hil.rig import FLAG_ENABLED, UdpWheel
-from sharedsteer.hil.runtime import (DeviceWheelPlant, KeyboardWheel, MonitoredWallClock, SafetyMonitor,
+from sharedsteer.hil.runtime import (DeviceWheelPlant, KeyboardWheel, MonitoredWallClock, RateMonitor, SafetyMonitor,
                                      build_realtime_run, wait_for_device)
 from sharedsteer.models.steering import SteeringParams
 from sharedsteer.models.vehicles import get_vehicle
@@ -98,6 +98,71 @@ def test_monitored_clock_counts_misses():
     s = c.summary()
     assert s["ticks"] == 21 and s["deadline_misses"] >= 1
     assert s["period_error_max_ms"] > 5.0
+
+
+def test_monitored_clock_miss_is_a_tick_starting_more_than_one_period_late():
+    c = MonitoredWallClock(period=0.001)
+    c.start()
+    c.wait_until(0.0)
+    time.sleep(0.0015)
+    c.wait_until(0.0)  # due at 0, started >= 1.5 ms late: a miss
+    c.wait_until(0.5)  # waits for its due time: on time
+    s = c.summary()
+    assert c.lateness[1] >= 0.0015 and s["deadline_misses"] == 1
+    assert c.lateness[2] < 0.001 <= c.lateness[1]
+    assert s["lateness_max_ms"] >= 1.5 and s["spin_threshold_ms"] == pytest.approx(0.4)
+
+
+def test_monitored_clock_waits_until_the_due_time_and_grows_its_arrays():
+    c = MonitoredWallClock(period=0.001, capacity=16)  # smaller than the run: the arrays grow
+    c.start()
+    for k in range(40):
+        c.wait_until(k * 0.001)
+        assert time.perf_counter() - c._t0 >= k * 0.001  # never released early (spin to the due time)
+    c.stop()
+    s = c.summary()
+    assert c.lateness.size == 40 and c.period_errors.size == 39 and s["ticks"] == 40
+    assert np.all(c.lateness >= 0.0)
+    assert s["process_cpu_percent"] > 0.0
+    c.reserve(100_000)
+    assert c._late.size >= 100_002 and c.lateness.size == 40
+
+
+def test_monitored_clock_collects_the_young_generation_only_with_time_to_spare():
+    c = MonitoredWallClock(period=0.001, gc_interval=0.002)
+    c.start()
+    for k in range(30):
+        c.wait_until(k * 0.001)
+    s = c.summary()
+    assert s["gc_collections"] >= 3 and s["gc_time_max_ms"] < 5.0
+    off = MonitoredWallClock(period=0.001)  # off by default (RealtimeRun.execute turns it on)
+    off.start()
+    for k in range(10):
+        off.wait_until(k * 0.001)
+    assert off.summary()["gc_collections"] == 0
+    late = MonitoredWallClock(period=0.001, gc_interval=0.001)
+    late.start()
+    time.sleep(0.002)
+    for k in range(5):
+        late.wait_until(k * 0.0001)  # always overdue: never time to spare
+    assert late.summary()["gc_collections"] == 0
+
+
+def test_rate_monitor_reports_the_worst_tick_since_its_last_sample():
+    c = MonitoredWallClock(period=0.001)
+    m = RateMonitor(c, storm_misses=1)
+    c.start()
+    for k in range(5):
+        c.wait_until(k * 0.001)
+    first = m.update(0.0, {})
+    assert first["deadline_misses"] == 0 and first["overrun_storm"] == 0 and first["tick_lateness"] < 0.001
+    time.sleep(0.004)
+    c.wait_until(0.005)
+    c.wait_until(0.006)
+    out = m.update(0.01, {})
+    assert out["deadline_misses"] == 2 and out["overrun_storm"] == 1
+    assert out["tick_lateness"] >= 0.002 and isinstance(out["tick_lateness"], float)
+    assert m.update(0.02, {})["tick_lateness"] == 0.0  # nothing new since
 
 
 def test_lost_device_zeroes_torque_and_marks_the_run(tmp_path):

@@ -23,6 +23,7 @@ channel, ``safe_state:<reason>`` event) and ended one second later - when the de
 
 from __future__ import annotations
 
+import gc
 import math
 import multiprocessing as mp
 import sys
@@ -191,45 +192,117 @@ class DeviceWheelPlant(Component):
 class MonitoredWallClock(WallClock):
     """A :class:`~sharedsteer.sim.engine.WallClock` that measures every tick it releases.
 
+    Waiting is hybrid: :func:`time.sleep` until ``spin_threshold`` (0.4 ms) before the due time,
+    then a busy wait on :func:`time.perf_counter` (CLOCK_MONOTONIC), so a tick starts within a
+    few microseconds of its due time whenever the process is on a CPU then. The spin costs up
+    to ``spin_threshold / period`` of one core (40 % at 1 kHz; about 50 % with the tick work).
+    On the 2-core test VM a 0.3 ms margin missed more deadlines and 0.6 ms gave no reliable gain
+    over 0.4 ms (run-to-run spread larger than the difference; see docs/simulator.md).
+
     ``lateness`` of a tick: how long after its due wall time it started (s). A *deadline miss*
-    is a tick that started more than ``period`` late (its slot was already over). The *period
-    error* of a tick is its start interval from the previous tick minus the nominal interval.
+    is a tick that started more than ``period`` late, i.e. after the due time of the tick that
+    follows it: its whole slot was already over. The *period error* of a tick is its start
+    interval from the previous tick minus the nominal interval. The measurements go into
+    preallocated arrays (``capacity`` ticks, grown by doubling), so the hot path allocates
+    no Python objects per tick beyond the floats of the arithmetic.
+
+    ``gc_interval`` (s, 0 = off): while the cyclic collector is disabled for a run
+    (:meth:`RealtimeRun.execute`), collect the youngest generation at most this often, only in a
+    wait with more than ``gc_slack`` (0.6 ms) to spare, so cycles made during a long run are
+    still freed without a collection ever delaying a tick.
     """
 
-    def __init__(self, period: float = 0.001, spin_threshold: float = 0.0004):
+    def __init__(self, period: float = 0.001, spin_threshold: float = 0.0004, *, capacity: int = 65536,
+                 gc_interval: float = 0.0, gc_slack: float = 0.0006):
         super().__init__(spin_threshold=spin_threshold)
         self.period = float(period)
-        self.lateness: list[float] = []
-        self.period_errors: list[float] = []
+        self.gc_interval, self.gc_slack = float(gc_interval), float(gc_slack)
+        self._capacity = max(int(capacity), 16)
+        self._late = np.zeros(self._capacity)
+        self._perr = np.zeros(self._capacity)
+        self._n = 0
         self.misses = 0
+        self.gc_collections = 0
+        self.gc_time_max = 0.0
         self._recent = deque()  # wall times of recent ticks (achieved rate over the last second)
         self._miss_times = deque()
-        self._prev = None
+        self._prev_now = self._prev_sim = None
+        self._next_gc = 0.0
+        self._cpu0 = self._wall0 = 0.0
+        self._cpu_end = self._wall_end = None
+
+    @property
+    def lateness(self) -> np.ndarray:
+        """Lateness of every tick so far (s), a view."""
+        return self._late[:self._n]
+
+    @property
+    def period_errors(self) -> np.ndarray:
+        """Period error of every tick after the first (s), a view."""
+        return self._perr[:max(self._n - 1, 0)]
 
     def start(self) -> None:
-        super().start()
-        self.lateness.clear()
-        self.period_errors.clear()
+        self._n = 0
         self.misses = 0
+        self.gc_collections = 0
+        self.gc_time_max = 0.0
         self._recent.clear()
         self._miss_times.clear()
-        self._prev = None
+        self._prev_now = self._prev_sim = None
+        self._cpu0, self._wall0 = _time.process_time(), _time.perf_counter()
+        self._cpu_end = self._wall_end = None
+        super().start()
+        self._next_gc = self._t0 + self.gc_interval
+
+    def stop(self) -> None:
+        """Mark the end of the run for the CPU-use figure of :meth:`summary` (optional)."""
+        self._cpu_end, self._wall_end = _time.process_time(), _time.perf_counter()
+
+    def reserve(self, ticks: int) -> None:
+        """Make room for ``ticks`` measurements now, so no tick of the run grows the arrays."""
+        while self._capacity < int(ticks) + 2:
+            self._grow()
+
+    def _grow(self) -> None:
+        self._capacity *= 2
+        self._late = np.concatenate([self._late, np.zeros(self._capacity - self._late.size)])
+        self._perr = np.concatenate([self._perr, np.zeros(self._capacity - self._perr.size)])
 
     def wait_until(self, sim_time: float) -> float:
-        late = super().wait_until(sim_time)
-        now = _time.perf_counter()
-        self.lateness.append(late)
-        if self._prev is not None:
-            self.period_errors.append((now - self._prev[0]) - (sim_time - self._prev[1]))
-        self._prev = (now, sim_time)
+        clock = _time.perf_counter
+        target = self._t0 + sim_time
+        now = clock()
+        remaining = target - now
+        if remaining > self.spin_threshold:
+            if self.gc_interval > 0.0 and remaining > self.gc_slack and now >= self._next_gc:
+                gc.collect(0)
+                after = clock()
+                self.gc_collections += 1
+                self.gc_time_max = max(self.gc_time_max, after - now)
+                self._next_gc = after + self.gc_interval
+                remaining = target - after
+            if remaining > self.spin_threshold:
+                _time.sleep(remaining - self.spin_threshold)
+        now = clock()
+        while now < target:
+            now = clock()
+        late = now - target
+        n = self._n
+        if n + 1 >= self._capacity:
+            self._grow()
+        self._late[n] = late
+        if self._prev_now is not None:
+            self._perr[n - 1] = (now - self._prev_now) - (sim_time - self._prev_sim)
+        self._n = n + 1
+        self._prev_now, self._prev_sim = now, sim_time
         if late > self.period:
             self.misses += 1
             self._miss_times.append(now)
+            while now - self._miss_times[0] > 1.0:
+                self._miss_times.popleft()
         self._recent.append(now)
-        while self._recent and now - self._recent[0] > 1.0:
+        while now - self._recent[0] > 1.0:
             self._recent.popleft()
-        while self._miss_times and now - self._miss_times[0] > 1.0:
-            self._miss_times.popleft()
         return late
 
     @property
@@ -242,17 +315,29 @@ class MonitoredWallClock(WallClock):
 
     @property
     def recent_misses(self) -> int:
+        """Deadline misses in the last second of wall time (as of the newest miss or tick)."""
+        if self._miss_times and self._recent and self._recent[-1] - self._miss_times[0] > 1.0:
+            now = self._recent[-1]
+            while self._miss_times and now - self._miss_times[0] > 1.0:
+                self._miss_times.popleft()
         return len(self._miss_times)
 
     def summary(self) -> dict:
-        late = np.asarray(self.lateness)
-        perr = np.abs(np.asarray(self.period_errors))
+        late = self.lateness
+        perr = np.abs(self.period_errors)
         n = late.size
+        cpu_end = self._cpu_end if self._cpu_end is not None else _time.process_time()
+        wall_end = self._wall_end if self._wall_end is not None else _time.perf_counter()
+        wall = wall_end - self._wall0
         return {"ticks": int(n), "deadline_misses": int(self.misses),
                 "deadline_miss_fraction": float(self.misses / n) if n else 0.0,
                 "period_error_p99_ms": float(np.percentile(perr, 99) * 1e3) if perr.size else 0.0,
                 "period_error_max_ms": float(perr.max() * 1e3) if perr.size else 0.0,
-                "lateness_p99_ms": float(np.percentile(late, 99) * 1e3) if n else 0.0}
+                "lateness_p99_ms": float(np.percentile(late, 99) * 1e3) if n else 0.0,
+                "lateness_max_ms": float(late.max() * 1e3) if n else 0.0,
+                "spin_threshold_ms": self.spin_threshold * 1e3,
+                "process_cpu_percent": float(100.0 * (cpu_end - self._cpu0) / wall) if wall > 0 else 0.0,
+                "gc_collections": int(self.gc_collections), "gc_time_max_ms": self.gc_time_max * 1e3}
 
 
 class RateMonitor(Component):
@@ -275,9 +360,10 @@ class RateMonitor(Component):
         c = self.clock
         late = c.lateness[self._seen:]
         perr = c.period_errors[max(self._seen - 1, 0):]
-        self._seen = len(c.lateness)
+        self._seen += late.size
         return {"achieved_rate": c.achieved_rate, "deadline_misses": c.misses,
-                "period_error": max((abs(v) for v in perr), default=0.0), "tick_lateness": max(late, default=0.0),
+                "period_error": float(np.abs(perr).max()) if perr.size else 0.0,
+                "tick_lateness": float(late.max()) if late.size else 0.0,
                 "overrun_storm": int(c.recent_misses > self.storm_misses)}
 
 
@@ -609,20 +695,24 @@ class RealtimeRun:
     components: dict
 
     def execute(self) -> RealtimeResult:
-        import gc
-
         # a full garbage collection can stall the loop for tens of ms: collect now, freeze what
-        # exists and keep the collector off while the clock runs (the loop allocates no cycles)
+        # exists and keep the automatic collector off while the clock runs; the clock collects
+        # the youngest generation about once a second in a wait with time to spare
+        self.clock.reserve(int(round(self.duration / self.clock.period)) + 1)
         gc.collect()
         gc.freeze()
         was_enabled = gc.isenabled()
         gc.disable()
-        # the UI server thread must hand the interpreter back quickly when a tick is due
+        interval = self.clock.gc_interval
+        self.clock.gc_interval = 1.0
+        # a thread in this process (none by default) must hand the interpreter back quickly
         switch = sys.getswitchinterval()
         sys.setswitchinterval(0.0002)
         try:
             res = self.simulator.run(self.duration)
         finally:
+            self.clock.stop()
+            self.clock.gc_interval = interval
             sys.setswitchinterval(switch)
             if was_enabled:
                 gc.enable()
