@@ -3,19 +3,12 @@ the full 11 and the items not reproduced are in docs/virtual-studies.md)."""
 
 from __future__ import annotations
 
-import json
-
 import pytest
-
-from sharedsteer.studies.runner import run_study
 
 
 @pytest.fixture(scope="module")
-def ch2(tmp_path_factory):
-    out = tmp_path_factory.mktemp("ch2")
-    run_study("ch2", out, participants=4, seed=0, workers=2, progress=False)
-    cells = json.loads((out / "summary.json").read_text())["conditions"]
-    return {(c["scheme"], c["fault"]): c for c in cells}
+def ch2(summary_cells):
+    return summary_cells("ch2", 4, "fault")
 
 
 def test_each_baseline_hits_exactly_what_is_hidden_from_it(ch2):

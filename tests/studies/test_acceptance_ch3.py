@@ -4,19 +4,12 @@ the mechanisms (no rule names a scheme or a fault)."""
 
 from __future__ import annotations
 
-import json
-
 import pytest
-
-from sharedsteer.studies.runner import run_study
 
 
 @pytest.fixture(scope="module")
-def ch3(tmp_path_factory):
-    out = tmp_path_factory.mktemp("ch3")
-    run_study("ch3", out, participants=16, seed=0, workers=2, progress=False)
-    cells = json.loads((out / "summary.json").read_text())["conditions"]
-    return {(c["scheme"], c["automation_behavior"]): c for c in cells}
+def ch3(summary_cells):
+    return summary_cells("ch3", 16, "automation_behavior")
 
 
 def _rate(cell):
