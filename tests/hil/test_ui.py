@@ -109,9 +109,10 @@ def test_live_run_frames_operator_page_and_keyboard_wheel(browser, server, tmp_p
         a = driver.evaluate("document.getElementById('view').toDataURL()")
         f1 = driver.evaluate("window.sharedsteer.frame.time")
         time.sleep(0.5)
-        b = driver.evaluate("document.getElementById('view').toDataURL()")
         assert driver.evaluate("window.sharedsteer.frame.time") > f1 + 0.2
-        assert a != b  # the view moves with the vehicle
+        # the view moves with the vehicle; a loaded machine may repaint the canvas late, so wait
+        # for the change (a frozen view still fails after 10 s)
+        driver.wait_for_function("a => document.getElementById('view').toDataURL() !== a", arg=a, timeout=10000)
         driver.keyboard.down("ArrowLeft")
         time.sleep(1.5)
         driver.keyboard.up("ArrowLeft")
