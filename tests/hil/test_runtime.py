@@ -318,3 +318,32 @@ def test_new_commands_are_listed():
                        timeout=60)
     for cmd in ("drive", "rig-emulator", "session"):
         assert cmd in r.stdout
+
+
+def test_nmpc_and_ui_processes_leave_the_realtime_policy_of_their_parent():
+    """Started from a SCHED_FIFO parent (--realtime-priority), the helpers must not run at the
+    loop's priority: an equal-priority FIFO task is never preempted by the loop."""
+    import os
+
+    from sharedsteer.hil.priority import is_realtime
+    from sharedsteer.hil.runtime import PlannerProcess
+    from sharedsteer.hil.server import UiServer
+
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+    except (AttributeError, PermissionError, OSError):
+        pytest.skip("needs SCHED_FIFO (root or CAP_SYS_NICE)")
+    planner = server = None
+    try:
+        planner = PlannerProcess("ch2", "hsc")
+        server = UiServer(0).start()
+    finally:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    try:
+        assert not is_realtime(planner.process.pid)
+        assert not is_realtime(server._process.pid)
+    finally:
+        if planner is not None:
+            planner.close()
+        if server is not None:
+            server.stop()

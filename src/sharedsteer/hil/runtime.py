@@ -411,6 +411,9 @@ class SafetyMonitor(Component):
 
 
 def _planner_main(conn, scenario, scheme):  # pragma: no cover - runs in the child process
+    from sharedsteer.hil.priority import drop_realtime_priority
+
+    drop_realtime_priority()  # a FIFO solve at the loop's priority would hold a CPU the loop needs
     from sharedsteer.automation.nmpc import NMPCPlanner
     from sharedsteer.automation.ocp import NMPCSettings, active_safety_settings
     from sharedsteer.automation.vehicle_model import ocp_model

@@ -267,6 +267,10 @@ def _serve(sock, host: str, port: int, token: str | None) -> None:  # pragma: no
     import signal
 
     from websockets.asyncio.server import broadcast, serve
+
+    from sharedsteer.hil.priority import drop_realtime_priority
+
+    drop_realtime_priority()  # never at the 1 kHz loop's real-time priority (hil.priority)
     from websockets.datastructures import Headers
     from websockets.http11 import Response
 
