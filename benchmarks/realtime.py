@@ -43,6 +43,25 @@ def _free_udp_port() -> int:
     return port
 
 
+def _descendants(root: int) -> list[int]:
+    """Process ids below ``root`` (Linux /proc; empty elsewhere)."""
+    parent = {}
+    for d in os.listdir("/proc") if os.path.isdir("/proc") else ():
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as f:
+                    parent[int(d)] = int(f.read().rsplit(")", 1)[1].split()[1])
+            except (OSError, ValueError, IndexError):
+                pass
+    out, todo = [], [root]
+    while todo:
+        p = todo.pop()
+        kids = [c for c, pp in parent.items() if pp == p]
+        out += kids
+        todo += kids
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0, help="seconds of real time (default: 60)")
@@ -57,6 +76,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from sharedsteer.cli.drive import set_realtime_priority
+    from sharedsteer.hil.priority import drop_realtime_priority, is_realtime
     from sharedsteer.hil.rig import UdpWheel
     from sharedsteer.hil.runtime import build_realtime_run, wait_for_device
     from sharedsteer.hil.server import UiServer
@@ -71,6 +91,9 @@ def main(argv=None) -> int:
         for k in range(int(args.baseline * 1000)):
             clock.wait_until(k * 0.001)
         baseline = clock.summary()
+        # back to SCHED_OTHER before starting the emulator, UI server, Chromium and NMPC: they
+        # would inherit FIFO 10 and hold CPUs the loop needs (docs/simulator.md)
+        drop_realtime_priority()
     wheel = UdpWheel(_free_udp_port())
     emu = subprocess.Popen([sys.executable, "-m", "sharedsteer.cli.main", "rig-emulator", "--port", str(wheel.port),
                             "--duration", str(args.duration + 120), "--amplitude", "0.1", "--json"]
@@ -89,6 +112,13 @@ def main(argv=None) -> int:
                             ui=server.hub, storm_misses=10**9)
     wait_for_device(wheel, 60)
     priority = set_realtime_priority(args.realtime_priority)
+    helpers_rt = []
+    for pid in _descendants(os.getpid()):
+        try:
+            if pid != emu.pid and is_realtime(pid):
+                helpers_rt.append(pid)
+        except OSError:
+            pass
     frames0 = page.evaluate("window.sharedsteer.frames") if page else 0
     res = rr.execute()
     frames = (page.evaluate("window.sharedsteer.frames") - frames0) if page else 0
@@ -119,6 +149,7 @@ def main(argv=None) -> int:
         "benchmark": "realtime", "duration_s": args.duration, "scheme": args.scheme, "status": res.status,
         "message": res.message, "safe_state": res.safe_reason or None, "priority": priority,
         "browser_connected": page is not None, "browser_frames_drawn": frames, "nmpc_plans_received": plans,
+        "helper_processes_at_realtime_policy": len(helpers_rt),
         "ticks": t["ticks"], "deadline_misses": t["deadline_misses"],
         "deadline_miss_percent": 100.0 * t["deadline_miss_fraction"],
         "period_error_p99_ms": t["period_error_p99_ms"], "period_error_max_ms": t["period_error_max_ms"],
