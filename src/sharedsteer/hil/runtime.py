@@ -196,8 +196,8 @@ class MonitoredWallClock(WallClock):
     then a busy wait on :func:`time.perf_counter` (CLOCK_MONOTONIC), so a tick starts within a
     few microseconds of its due time whenever the process is on a CPU then. The spin costs up
     to ``spin_threshold / period`` of one core (40 % at 1 kHz; about 50 % with the tick work).
-    On the 2-core test VM a 0.3 ms margin missed more deadlines and 0.6 ms gave no reliable gain
-    over 0.4 ms (run-to-run spread larger than the difference; see docs/simulator.md).
+    The 0.4 ms margin was chosen over 0.3 and 0.6 ms on the 2-core test VM in runs whose helper
+    processes still inherited the loop's FIFO priority; not re-measured since (docs/simulator.md).
 
     ``lateness`` of a tick: how long after its due wall time it started (s). A *deadline miss*
     is a tick that started more than ``period`` late, i.e. after the due time of the tick that
