@@ -216,3 +216,81 @@ def test_no_fight_while_the_course_already_clears_the_obstacle():
         out[name] = (a, d.state.co_contraction)
     assert out["in_line"][1] > 0.3 and out["clear"][1] < 0.1  # co-contraction against the push
     assert out["in_line"][0].arm_stiffness > out["clear"][0].arm_stiffness
+
+
+def test_with_the_automation_indicator_lit_the_driver_watches_before_it_steers_round():
+    # an obstacle 40 m ahead on the lane centre, the vehicle held straight: without an indicator
+    # the driver bends its path as soon as it has reacted; with "automation engaged" lit it leaves
+    # the obstacle to the automation, and only steers round (after pressing the button) once the
+    # vehicle has not moved clear by its decision time to collision
+    p = DriverParams(reaction_sigma=1e-6, decision_ttc=2.2)
+    o = SeenObstacle(key=0, station=140.0, lateral_offset=0.0, half_width=1.0)
+
+    def first_steer_and_press(symbol):
+        d = _driver(p, state=DriverState(trust=0.9))
+        steer = press = None
+        for k in range(300):
+            t = k * 0.01
+            a = d.act(_obs(t, 100.0 + k * 0.1, obstacles=(o,), engaged_symbol=symbol and press is None))
+            if a.button and press is None:
+                press = t
+            if steer is None and abs(a.driver_setpoint) > math.radians(5.0):
+                steer = t
+        return steer, press
+
+    steer_free, press_free = first_steer_and_press(False)
+    steer_watch, press_watch = first_steer_and_press(True)
+    assert press_free is None and steer_free < 1.5
+    ttc_at_press = (140.0 - (100.0 + press_watch * 10.0)) / 10.0
+    assert ttc_at_press < p.decision_ttc          # pressed only after the decision point
+    assert steer_watch >= press_watch - 0.011     # and no steering round before the press
+    assert steer_watch > steer_free + 0.5
+
+
+def test_the_steering_law_keeps_its_target_while_the_arm_is_held_back():
+    # the driver bends round an obstacle while a strong torque holds the wheel at 0 and its arm
+    # torque bound (tightening as the held load stiffens the arm) keeps its hands back; when the
+    # wheel is released it steers on towards the law's target instead of from the clipped value
+    p = DriverParams(reaction_sigma=1e-6, max_arm_torque=1.0)
+    o = SeenObstacle(key=0, station=130.0, lateral_offset=0.0, half_width=1.0)
+
+    def run(held):
+        d = _driver(p, state=DriverState(trust=0.0))
+        d.state.seen[0] = 0.0
+        d.state.avoiding[0] = (1.0, 2.9, 90.0, 130.0, 110.0, 133.0)
+        sps = []
+        for k in range(60):
+            wheel = 0.0 if held else d.state.setpoint
+            a = d.act(_obs(k * 0.01, 100.0, obstacles=(o,), steering_angle=wheel,
+                           felt_torque=-20.0 if held else 0.0))
+            sps.append(a.driver_setpoint)
+        return d, sps
+
+    free, sps_free = run(False)
+    held, sps_held = run(True)
+    assert sps_held[-1] < 0.5 * sps_free[-1]                              # held back by the bound
+    # the law kept its target: not re-based on the clipped setpoint as the bound tightened with
+    # the load, and not wound up either (nothing moved, so only the integral term would grow)
+    assert held.state.two_point.setpoint > sps_held[-1] + 0.03
+    assert held.state.two_point.setpoint < 0.5 * sps_free[-1]
+    # released: the wheel follows the hands; the setpoint keeps rising toward the law's target
+    nxt = held.act(_obs(0.6, 100.0, obstacles=(o,), steering_angle=held.state.setpoint))
+    assert nxt.driver_setpoint > sps_held[-1]
+
+
+def test_a_driver_that_switched_the_automation_on_itself_goes_along_with_its_torque():
+    # trust 0: a push is normally held against; after the driver's own button press that hands
+    # the wheel back to the automation it is followed
+    p = DriverParams(reaction_sigma=1e-6)
+
+    def following_after_push(reengaged):
+        d = _driver(p, state=DriverState(trust=0.0))
+        if reengaged:
+            d.state.reengage_key = 7  # an obstacle it took over for, now passed and out of sight
+            assert d.act(_obs(0.0, 100.0)).button
+        for k in range(1, 60):
+            d.act(_obs(k * 0.01, 100.0 + k * 0.1, engaged_symbol=True, felt_torque=8.0,
+                       steering_angle=0.01 * k, steering_rate=1.0))
+        return d.state.following
+
+    assert following_after_push(True) and not following_after_push(False)

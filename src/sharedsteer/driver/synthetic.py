@@ -208,6 +208,8 @@ class DriverState:
     seen: dict = field(default_factory=dict)        # key -> first time seen
     pending: list = field(default_factory=list)
     avoiding: dict = field(default_factory=dict)    # key -> (side, target offset, start station)
+    monitored: set = field(default_factory=set)     # avoided obstacles left to the engaged automation
+    handed_over: bool = False                       # the driver itself switched the automation on
     suspect_automation: set = field(default_factory=set)
     button_hold: float = -1.0
     reengage_key: int = -1
@@ -257,6 +259,7 @@ class SyntheticDriver:
         s = self.state
         s.two_point, s.setpoint, s.co_contraction, s.hands_on = TwoPointState(), 0.0, 0.0, True
         s.seen, s.pending, s.avoiding, s.suspect_automation = {}, [], {}, set()
+        s.monitored, s.handed_over = set(), False
         s.last_time, s.button_hold, s.reengage_key, s.last_tor_seen = None, -1.0, -1, False
         s.effort, s.arm = 0.0, (3.8, 0.56)
         s.torque_noticed, s.following, s.torque_quiet_since = False, False, None
@@ -310,7 +313,9 @@ class SyntheticDriver:
         it has decided to avoid (a smooth ramp to the passing offset before each, and back over
         ``evasion_return_distance`` after it; the largest bend wins where two overlap)."""
         best = 0.0
-        for side, target, start, o_station, reach, leave in self.state.avoiding.values():
+        for key, (side, target, start, o_station, reach, leave) in self.state.avoiding.items():
+            if key in self.state.monitored:
+                continue
             # full offset from ``reach`` (the vehicle's front at the obstacle's near edge) until
             # ``leave`` (its rear past the far edge)
             if station <= reach:
@@ -390,17 +395,25 @@ class SyntheticDriver:
                 reach = o.station - o.half_width - self.half_length - p.evasion_margin
                 leave = o.station + o.half_width + self.half_length
                 s.avoiding[ev.key] = (side, target, obs.station, o.station, reach, leave)
+                if obs.engaged_symbol:
+                    # the indicator says the automation drives: the driver's task is to watch
+                    # whether it responds, and to take over with the button if it does not
+                    s.monitored.add(ev.key)
             elif ev.kind == "take_over" and obs.take_over_request:
                 button = True
             elif ev.kind == "torque" and s.torque_noticed:
                 # the wheel is being steered: a driver who trusts the automation goes along with
                 # it (relaxes and lets the wheel turn), one who does not holds its course
-                s.following = bool(self.rng.random() < s.trust)
+                # (one who has just handed the wheel over with its own button press expects
+                # the automation to steer, and goes along)
+                s.following = s.handed_over or bool(self.rng.random() < s.trust)
             elif ev.kind == "intervene":
                 if obs.engaged_symbol:
                     button = True
                     s.reengage_key = ev.key
                 s.hands_on = True
+                s.monitored.discard(ev.key)
+                s.handed_over = False  # taking the wheel back
                 if ev.key in visible and ev.key in s.avoiding:
                     # taking over: the side is chosen again from where the vehicle is now
                     o = visible[ev.key]
@@ -422,12 +435,15 @@ class SyntheticDriver:
         # re-engage the automation after passing the obstacle that made the driver intervene
         if s.reengage_key >= 0 and not obs.engaged_symbol and s.reengage_key not in visible \
                 and abs(obs.lateral_offset - self.lane_offset) < 0.5:
-            button, s.reengage_key = True, -1
+            button, s.reengage_key, s.handed_over = True, -1, True
+        if not obs.engaged_symbol:
+            s.monitored.clear()  # nothing left to delegate to: the driver steers round itself
         # forget passed obstacles (success of an evasion the automation did alone raises trust)
         for key in list(s.avoiding):
             leave = s.avoiding[key][5]
             if obs.station > leave + p.evasion_return_distance:
                 del s.avoiding[key]
+                s.monitored.discard(key)
         for key in list(s.seen):
             if key not in visible and key not in s.avoiding and obs.station > 0:
                 if automation_acting and not obs.hit and key not in s.suspect_automation:
@@ -457,10 +473,11 @@ class SyntheticDriver:
 
         # conviction: firm when avoiding something it sees; when lane keeping, the baseline,
         # lowered while the dashboard says the automation is engaged (the driver has delegated)
-        if s.avoiding:
+        steering_round = [k for k in s.avoiding if k not in s.monitored]
+        if steering_round:
             # firm while its course would not clear an obstacle it is avoiding; a course that
             # already clears it (the automation is taking the vehicle round) needs no fight
-            ahead = [visible[k] for k in s.avoiding if k in visible and visible[k].station > obs.station]
+            ahead = [visible[k] for k in steering_round if k in visible and visible[k].station > obs.station]
             clear = bool(ahead) and all(
                 abs(self._predicted_offset_at(obs, o.station) - o.lateral_offset)
                 > o.half_width + self.half_width + 0.5 * p.evasion_margin for o in ahead)
@@ -481,7 +498,7 @@ class SyntheticDriver:
         onset = abs(obs.felt_torque - s.last_felt_torque) / dt
         s.last_felt_torque = obs.felt_torque
         target = min(1.0, target + p.startle_gain * onset * (1.0 - s.familiarity))
-        if s.following and not s.avoiding:
+        if s.following and not steering_round:
             target = 0.0  # going along with the wheel: the voluntary relaxation overrides
         tau = p.co_contraction_time if target > s.co_contraction else p.relax_time
         s.co_contraction += (target - s.co_contraction) * min(dt / tau, 1.0)
@@ -491,11 +508,18 @@ class SyntheticDriver:
         new_sp += yield_level * (obs.steering_angle - new_sp) * min(dt / p.yield_time, 1.0)
         k_now, _ = arm_impedance(s.held_load)
         lead = p.max_arm_torque / (k_now * (1.0 + s.co_contraction * (p.co_contraction_gain - 1.0)))
+        wanted = new_sp
         new_sp = min(max(new_sp, obs.steering_angle - lead), obs.steering_angle + lead)
         # the hands move at most max_setpoint_rate; the steering law keeps its own target, so
         # a sudden large correction (the near-point jump of a new evasion path) is carried
-        # out over the next steps instead of being clipped away
-        s.two_point.setpoint = new_sp
+        # out over the next steps instead of being clipped away. While the arm's torque bound
+        # holds the hands back, the law keeps its target too (what the driver would steer once
+        # the wheel gives way) but stops integrating the near-point angle into it (anti-windup):
+        # re-basing it on the clipped value instead made a released driver steer back at once
+        # (the law's rate terms then act from a setpoint that never reached its target)
+        if wanted != new_sp and (wanted - new_sp) * near > 0.0:
+            wanted -= tp.k_integral * near * dt
+        s.two_point.setpoint = wanted
         rate = (new_sp - s.setpoint) / dt
         rate = min(max(rate, -p.max_setpoint_rate), p.max_setpoint_rate)
         s.setpoint = s.setpoint + rate * dt
@@ -513,7 +537,7 @@ class SyntheticDriver:
         # (the load in Pick & Cole is the torque the arms exert); the driver knows its effort
         own = s.arm[0] * (s.setpoint - obs.steering_angle) + s.arm[1] * (rate - obs.steering_rate)
         s.effort += (abs(own) - s.effort) * min(dt / p.co_contraction_time, 1.0)
-        if s.following and not s.avoiding:
+        if s.following and not steering_round:
             # yielding by relaxing the grip (3.2.4): below the unloaded impedance
             k_h, b_h = arm_impedance(0.0)
             k_h, b_h = k_h * p.relaxed_grip, b_h * p.relaxed_grip
