@@ -342,6 +342,9 @@ def test_nmpc_and_ui_processes_leave_the_realtime_policy_of_their_parent():
     try:
         assert not is_realtime(planner.process.pid)
         assert not is_realtime(server._process.pid)
+        # with the privilege that allowed FIFO, the NMPC is favoured over ordinary processes
+        assert os.getpriority(os.PRIO_PROCESS, planner.process.pid) == -10
+        assert os.getpriority(os.PRIO_PROCESS, server._process.pid) == os.getpriority(os.PRIO_PROCESS, 0)
     finally:
         if planner is not None:
             planner.close()

@@ -31,3 +31,20 @@ def drop_realtime_priority() -> bool:
     except OSError:
         pass
     return False
+
+
+def raise_nice(nice: int = -10) -> bool:
+    """Give this process more CPU than ordinary ones (a negative nice needs root or
+    CAP_SYS_NICE; without it nothing changes); True if the nice value is now ``nice``.
+
+    Used by the NMPC process: off the real-time policy it shares the CPUs with the browser and
+    any other job, and a replan unanswered for a second puts the run into the safe state. At any
+    nice value it stays below the real-time loop.
+    """
+    if not hasattr(os, "setpriority"):
+        return False
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, int(nice))
+        return True
+    except OSError:
+        return False

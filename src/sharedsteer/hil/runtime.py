@@ -411,9 +411,10 @@ class SafetyMonitor(Component):
 
 
 def _planner_main(conn, scenario, scheme):  # pragma: no cover - runs in the child process
-    from sharedsteer.hil.priority import drop_realtime_priority
+    from sharedsteer.hil.priority import drop_realtime_priority, raise_nice
 
     drop_realtime_priority()  # a FIFO solve at the loop's priority would hold a CPU the loop needs
+    raise_nice(-10)  # but ahead of the browser and other jobs: a stalled replan is a safe state
     from sharedsteer.automation.nmpc import NMPCPlanner
     from sharedsteer.automation.ocp import NMPCSettings, active_safety_settings
     from sharedsteer.automation.vehicle_model import ocp_model
