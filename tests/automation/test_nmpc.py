@@ -219,3 +219,22 @@ def test_warm_start_after_the_last_solution_has_expired_starts_cold():
     assert first.ok
     later = planner.plan(x0, first.times[-1] + 10.0, [])  # 10 s past the old horizon
     assert later.ok and np.isfinite(later.states).all()
+
+
+def test_a_plan_made_without_authority_starts_where_the_wheel_is(centerline, start):
+    # the active plan keeps the wheels straight; the driver (automation disengaged) has steered
+    # to 0.05 rad and is still steering at 0.03 rad/s. With authority the next plan starts from
+    # the state the active plan predicts (wheels straight); without it, from the wheel's own
+    # motion, so the setpoint the engagement delivers is continuous with the wheel
+    steered = list(start)
+    steered[5] = 0.05
+    delivered = {}
+    for authority in (True, False):
+        planner = NMPCPlanner(centerline, hmmwv_ocp_model(), SETTINGS)
+        planner.plan(start, 0.0, [], 0.0)
+        plan = planner.plan(steered, 0.3, [], 0.03, has_authority=authority)
+        assert plan.ok and plan.times[0] == pytest.approx(0.6)
+        delivered[authority] = plan.states[0, 5]
+    assert delivered[False] == pytest.approx(0.05 + 0.03 * 0.3)
+    assert abs(delivered[True] - 0.05) < abs(delivered[False] - 0.05)
+

@@ -289,7 +289,7 @@ class NMPCPlanner:
 
     def plan(self, state: Sequence[float], t0: float,
              perceived_obstacles: Sequence[Any] = (),
-             measured_steer_rate: float | None = 0.0) -> Plan:
+             measured_steer_rate: float | None = 0.0, has_authority: bool = True) -> Plan:
         """Compute the plan for the state sampled at ``t0``.
 
         Parameters
@@ -304,6 +304,13 @@ class NMPCPlanner:
         measured_steer_rate
             The current road-wheel steering rate (rad/s); the first planned rate is pinned to it
             (+/- ``first_rate_tolerance``). ``None`` leaves the first rate free.
+        has_authority
+            Whether the automation's torque steers the wheel now (False: Autopilot disengaged,
+            Active Safety monitoring). Without authority the wheel does not follow the active
+            plan, so the delivery state is predicted by holding the measured rate, and no side
+            chosen for an obstacle binds (the driver may pass it on the other one): the first
+            plan delivered at an engagement starts where the wheel is (bumpless transfer)
+            instead of where the ignored plan would have put it.
 
         Returns
         -------
@@ -320,7 +327,9 @@ class NMPCPlanner:
         sample = x0
         ts = self.settings.replan_period
         active = self._last_output
-        if self.settings.delay_compensation and self.settings.predict_with == "measured" \
+        if not has_authority:
+            self._sides.clear()
+        if self.settings.delay_compensation and (self.settings.predict_with == "measured" or not has_authority) \
                 and measured_steer_rate is not None:
             # the driver holds or shares the wheel: the measured rate, held, is the best guess
             # of what happens during the computation

@@ -174,14 +174,16 @@ class NmpcAutomation(Component):
     (``automation.active_safety.ActiveSafetySupervisor``, Active Safety) it raises a request
     when holding the driver's current road-wheel angle leads into a perceived obstacle (the
     feasibility check of 2.2.4.3) and signals done once every such obstacle is passed.
+    ``engaged`` says whether the scheme gives its torque authority (plans made without it start
+    from the wheel's measured motion, so an engagement is bumpless; ``NMPCPlanner.plan``).
     ``confidence`` (0..1) is its belief that an intervention is needed now: 1 when the current
     course leads into a perceived obstacle, 0.5 when obstacles are perceived but cleared, 0.25
     on a clear road (used by adaptive HSC).
     """
 
     inputs = ("x", "y", "heading", "lateral_speed", "yaw_rate", "road_wheel_angle", "steering_rate",
-              "automation_obstacles")
-    input_defaults = {"automation_obstacles": ()}
+              "automation_obstacles", "engaged")
+    input_defaults = {"automation_obstacles": (), "engaged": 1}
     outputs = ("automation_setpoint", "automation_setpoint_rate", "road_wheel_command", "automation_request",
                "automation_done", "confidence", "planner_status", "planner_solve_time", "event")
 
@@ -215,7 +217,8 @@ class NmpcAutomation(Component):
         perceived = _perceived(u["automation_obstacles"])
         state = (u["x"], u["y"], u["lateral_speed"], u["yaw_rate"], u["heading"], u["road_wheel_angle"])
         if self._tick % self.replan_ticks == 0:
-            plan = self.planner.plan(state, time, perceived, u["steering_rate"] / self.ratio)
+            plan = self.planner.plan(state, time, perceived, u["steering_rate"] / self.ratio,
+                                     has_authority=bool(u["engaged"]))
             self.schedule.push(plan)
             self._status, self._solve = plan.status, plan.solve_time
             if not plan.ok:

@@ -304,6 +304,12 @@ def build_run(scenario: Scenario | str, *, scheme: str = "manual", seed: int = 0
         for port in ("x", "y", "heading", "lateral_speed", "yaw_rate", "road_wheel_angle", "steering_rate"):
             b.connect(f"plant.{port}", f"automation.{port}")
         b.connect("world.automation_obstacles", "automation.automation_obstacles")
+        # whether the scheme gives the automation authority, one sample late (the loop
+        # scheme -> automation -> scheme through the request, as for the pure pursuit below);
+        # the first plan (t = 0) has no active plan to predict with either way
+        b.add(UnitDelay("engaged_delay", ("automation_engaged",), initial=1.0, period=period))
+        b.connect("scheme.automation_engaged", "engaged_delay.automation_engaged")
+        b.connect("engaged_delay.automation_engaged", "automation.engaged")
         automation_desc = auto.describe()
     elif kind == "pure_pursuit":
         from sharedsteer.automation.faults import AutomationFaults
