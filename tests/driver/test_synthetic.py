@@ -294,3 +294,13 @@ def test_a_driver_that_switched_the_automation_on_itself_goes_along_with_its_tor
         return d.state.following
 
     assert following_after_push(True) and not following_after_push(False)
+
+
+def test_an_obstacle_already_inside_the_decision_time_is_steered_round_at_once():
+    # 1.5 s away when it appears (Chapter 3's appear at 1 s): no time to watch the automation respond
+    p = DriverParams(reaction_sigma=1e-6, decision_ttc=2.2)
+    o = SeenObstacle(key=0, station=115.0, lateral_offset=0.0, half_width=0.5)
+    d = _driver(p, state=DriverState(trust=0.0))
+    for k in range(100):
+        d.act(_obs(k * 0.01, 100.0 + k * 0.1, obstacles=(o,), engaged_symbol=True))
+    assert 0 in d.state.avoiding and 0 not in d.state.monitored

@@ -395,9 +395,11 @@ class SyntheticDriver:
                 reach = o.station - o.half_width - self.half_length - p.evasion_margin
                 leave = o.station + o.half_width + self.half_length
                 s.avoiding[ev.key] = (side, target, obs.station, o.station, reach, leave)
-                if obs.engaged_symbol:
-                    # the indicator says the automation drives: the driver's task is to watch
-                    # whether it responds, and to take over with the button if it does not
+                ttc = (o.station - obs.station) / max(obs.speed, 0.1)
+                if obs.engaged_symbol and ttc > p.decision_ttc:
+                    # the indicator says the automation drives and there is time to see whether
+                    # it responds: the driver watches, and takes over with the button if it does
+                    # not; an obstacle already closer than that is acted on at once
                     s.monitored.add(ev.key)
             elif ev.kind == "take_over" and obs.take_over_request:
                 button = True
