@@ -438,8 +438,8 @@ def _planner_main(conn, scenario, scheme):  # pragma: no cover - runs in the chi
         if msg[0] == "reset":
             planner.reset()
         elif msg[0] == "plan":
-            _, state, t0, perceived, steer_rate = msg
-            conn.send(("plan", planner.plan(state, t0, perceived, steer_rate)))
+            _, state, t0, perceived, steer_rate, has_authority = msg
+            conn.send(("plan", planner.plan(state, t0, perceived, steer_rate, has_authority=has_authority)))
 
 
 class PlannerProcess:
@@ -517,7 +517,7 @@ class PlannerProcess:
             self._dead = True
             return False
 
-    def plan(self, state, t0, perceived_obstacles=(), measured_steer_rate=0.0):
+    def plan(self, state, t0, perceived_obstacles=(), measured_steer_rate=0.0, has_authority=True):
         from dataclasses import replace
 
         from sharedsteer.automation.nmpc import Plan
@@ -525,7 +525,8 @@ class PlannerProcess:
         self.poll()
         if self._outstanding_since is None and self.alive:
             if self._send(("plan", tuple(float(v) for v in state), float(t0), list(perceived_obstacles),
-                           None if measured_steer_rate is None else float(measured_steer_rate))):
+                           None if measured_steer_rate is None else float(measured_steer_rate),
+                           bool(has_authority))):
                 self._outstanding_since = _time.perf_counter()
         latest = self._latest
         if latest is None:
