@@ -307,10 +307,11 @@ class NMPCPlanner:
         has_authority
             Whether the automation's torque steers the wheel now (False: Autopilot disengaged,
             Active Safety monitoring). Without authority the wheel does not follow the active
-            plan, so the delivery state is predicted by holding the measured rate, and no side
-            chosen for an obstacle binds (the driver may pass it on the other one): the first
-            plan delivered at an engagement starts where the wheel is (bumpless transfer)
-            instead of where the ignored plan would have put it.
+            plan, so the delivery state is predicted by holding the measured rate instead of
+            with that plan, and no side chosen for an obstacle binds (the driver may pass it on
+            the other one): the first plan delivered at an engagement starts where the wheel is
+            (bumpless transfer) instead of where the ignored plan would have put it. Without an
+            active plan (the first one) it makes no difference.
 
         Returns
         -------
@@ -329,7 +330,8 @@ class NMPCPlanner:
         active = self._last_output
         if not has_authority:
             self._sides.clear()
-        if self.settings.delay_compensation and (self.settings.predict_with == "measured" or not has_authority) \
+        ignored = not has_authority and active is not None  # the wheel did not follow it
+        if self.settings.delay_compensation and (self.settings.predict_with == "measured" or ignored) \
                 and measured_steer_rate is not None:
             # the driver holds or shares the wheel: the measured rate, held, is the best guess
             # of what happens during the computation

@@ -275,6 +275,11 @@ class SyntheticDriver:
         draw = median * math.exp(self.rng.normal(0.0, p.reaction_sigma))
         return max(p.reaction_floor, draw)
 
+    @staticmethod
+    def _time_to_reach(obs: DriverObservation, o: SeenObstacle) -> float:
+        """Seconds until the vehicle reaches the obstacle's station at its present speed."""
+        return (o.station - obs.station) / max(obs.speed, 0.1)
+
     def _predicted_offset_at(self, obs: DriverObservation, station: float) -> float:
         """Where the driver expects to be laterally when it reaches ``station`` if nothing changes:
         its course relative to the road extrapolated as an arc, from the heading and the turning
@@ -395,8 +400,7 @@ class SyntheticDriver:
                 reach = o.station - o.half_width - self.half_length - p.evasion_margin
                 leave = o.station + o.half_width + self.half_length
                 s.avoiding[ev.key] = (side, target, obs.station, o.station, reach, leave)
-                ttc = (o.station - obs.station) / max(obs.speed, 0.1)
-                if obs.engaged_symbol and ttc > p.decision_ttc:
+                if obs.engaged_symbol and self._time_to_reach(obs, o) > p.decision_ttc:
                     # the indicator says the automation drives and there is time to see whether
                     # it responds: the driver watches, and takes over with the button if it does
                     # not; an obstacle already closer than that is acted on at once
@@ -427,7 +431,7 @@ class SyntheticDriver:
         for key, o in visible.items():
             if key in s.suspect_automation or not obs.engaged_symbol or key not in s.avoiding:
                 continue
-            ttc = (o.station - obs.station) / max(obs.speed, 0.1)
+            ttc = self._time_to_reach(obs, o)
             clear = abs(self._predicted_offset_at(obs, o.station) - o.lateral_offset) > o.half_width + self.half_width
             if 0 < ttc < p.decision_ttc and not clear:
                 s.suspect_automation.add(key)

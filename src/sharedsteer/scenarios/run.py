@@ -303,14 +303,6 @@ def build_run(scenario: Scenario | str, *, scheme: str = "manual", seed: int = 0
                                     intervene=(scheme == "active_safety"), period=period))
         for port in ("x", "y", "heading", "lateral_speed", "yaw_rate", "road_wheel_angle", "steering_rate"):
             b.connect(f"plant.{port}", f"automation.{port}")
-        b.connect("world.automation_obstacles", "automation.automation_obstacles")
-        # whether the scheme gives the automation authority, one sample late (the loop
-        # scheme -> automation -> scheme through the request, as for the pure pursuit below);
-        # the first plan (t = 0) has no active plan to predict with either way
-        b.add(UnitDelay("engaged_delay", ("automation_engaged",), initial=1.0, period=period))
-        b.connect("scheme.automation_engaged", "engaged_delay.automation_engaged")
-        b.connect("engaged_delay.automation_engaged", "automation.engaged")
-        automation_desc = auto.describe()
     elif kind == "pure_pursuit":
         from sharedsteer.automation.faults import AutomationFaults
         from sharedsteer.automation.pure_pursuit import EvasionController, PurePursuitParams
@@ -320,14 +312,15 @@ def build_run(scenario: Scenario | str, *, scheme: str = "manual", seed: int = 0
         auto = b.add(PurePursuitAutomation(controller, period=period))
         for port in ("x", "y", "heading"):
             b.connect(f"plant.{port}", f"automation.{port}")
+    if kind is not None:
         b.connect("world.automation_obstacles", "automation.automation_obstacles")
-        # the hand-back reaches the automation one sample later: this breaks the loop
+        # whether the scheme gives the automation authority (the NMPC's bumpless engagement,
+        # the pure pursuit's hand-back) reaches it one sample later: this breaks the loop
         # scheme -> automation -> scheme (request/done) that the builder would report
         b.add(UnitDelay("engaged_delay", ("automation_engaged",), period=period))
         b.connect("scheme.automation_engaged", "engaged_delay.automation_engaged")
         b.connect("engaged_delay.automation_engaged", "automation.engaged")
         automation_desc = auto.describe()
-    if kind is not None:
         for port in ("automation_setpoint", "automation_setpoint_rate", "road_wheel_command"):
             b.connect(f"automation.{port}", f"plant.{port}")
         b.connect("automation.automation_request", "scheme.automation_request")
