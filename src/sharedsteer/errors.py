@@ -22,8 +22,10 @@ class InputError(ValueError):
 
 def require_finite(name: str, value: Any) -> None:
     """Raise :class:`InputError` unless ``value`` (scalar or array) is finite everywhere."""
+    if isinstance(value, float) and math.isfinite(value):  # the common case, without numpy's overhead
+        return
     arr = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(arr)):
+    if not (math.isfinite(arr) if arr.ndim == 0 else np.isfinite(arr).all()):
         bad = int(np.flatnonzero(~np.isfinite(arr.ravel()))[0]) if arr.ndim else 0
         where = f" (first at index {bad})" if arr.ndim else ""
         raise InputError(f"{name} must be finite, got NaN or infinity{where}")

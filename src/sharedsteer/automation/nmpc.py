@@ -22,9 +22,10 @@ the event in :attr:`NMPCPlanner.log`, and never raises.
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Sequence
 
 import numpy as np
@@ -130,12 +131,31 @@ class Plan:
     solve_time: float
     max_violation: float = 0.0
     obstacles: tuple = ()
+    # the node times, angles and rates as Python lists: the engine reads the setpoint of one
+    # instant at 100 Hz, where bisect on a list is several times faster than numpy on a scalar
+    _nodes: tuple = field(default=(), init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        self._nodes = (np.asarray(self.times, float).tolist(), np.asarray(self.states, float)[:, 5].tolist(),
+                       np.asarray(self.controls, float).tolist())
 
     def road_wheel_angle(self, t) -> np.ndarray | float:
         """Planned road-wheel angle at time(s) ``t`` (rad); held at the ends of the horizon.
 
         The rate is piecewise constant, so linear interpolation between nodes is exact.
         """
+        if isinstance(t, float):
+            times, angles, _ = self._nodes
+            k = bisect.bisect_right(times, t)
+            if k == 0:
+                return angles[0]
+            if k == len(times):
+                return angles[-1]
+            t0 = times[k - 1]
+            if t == t0:
+                return angles[k - 1]
+            # numpy.interp's arithmetic, so both paths agree to the last bit
+            return (angles[k] - angles[k - 1]) / (times[k] - t0) * (t - t0) + angles[k - 1]
         out = np.interp(t, self.times, self.states[:, 5])
         return float(out) if np.ndim(out) == 0 else out
 
@@ -153,10 +173,11 @@ class Plan:
 
     def steer_rate(self, t) -> float:
         """Planned road-wheel steering rate at time ``t`` (rad/s); zero beyond the horizon."""
-        k = int(np.searchsorted(self.times, t, side="right") - 1)
-        if k < 0 or k >= self.controls.size:
+        times, _, rates = self._nodes
+        k = bisect.bisect_right(times, float(t)) - 1
+        if k < 0 or k >= len(rates):
             return 0.0
-        return float(self.controls[k])
+        return rates[k]
 
     def position(self, t):
         """Planned ``(x, y)`` at time ``t`` (m), linear between nodes."""
@@ -181,8 +202,10 @@ class SetpointSchedule:
             del self._plans[0]
 
     def active(self, t: float) -> Plan | None:
-        delivered = [p for p in self._plans if p.delivered_at <= t + 1e-12]
-        return delivered[-1] if delivered else None
+        for p in reversed(self._plans):
+            if p.delivered_at <= t + 1e-12:
+                return p
+        return None
 
     def setpoint(self, t: float, initial: tuple[float, float] = (0.0, 0.0)):
         p = self.active(t)

@@ -108,11 +108,10 @@ def _footprint(vehicle_length, vehicle_width):
 
 
 def _poses(x, y, heading, center_ahead):
+    for name, v in (("x", x), ("y", y), ("heading", heading), ("center_ahead", center_ahead)):
+        require_finite(name, v)
     xa, ya, ha = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float),
                                      np.asarray(heading, dtype=float))
-    for name, v in (("x", xa), ("y", ya), ("heading", ha)):
-        require_finite(name, v)
-    require_finite("center_ahead", center_ahead)
     c, s = np.cos(ha), np.sin(ha)
     return xa + center_ahead * c, ya + center_ahead * s, c, s
 

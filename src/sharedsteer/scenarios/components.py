@@ -214,9 +214,9 @@ class NmpcAutomation(Component):
 
     def update(self, time, u):
         events, done = [], 0
-        perceived = _perceived(u["automation_obstacles"])
-        state = (u["x"], u["y"], u["lateral_speed"], u["yaw_rate"], u["heading"], u["road_wheel_angle"])
         if self._tick % self.replan_ticks == 0:
+            perceived = _perceived(u["automation_obstacles"])
+            state = (u["x"], u["y"], u["lateral_speed"], u["yaw_rate"], u["heading"], u["road_wheel_angle"])
             plan = self.planner.plan(state, time, perceived, u["steering_rate"] / self.ratio,
                                      has_authority=bool(u["engaged"]))
             self.schedule.push(plan)
@@ -233,9 +233,12 @@ class NmpcAutomation(Component):
                     done = 1
                 self._engaged = decision.engaged
         self._tick += 1
-        sa, theta_a = self.schedule.setpoint(time)
         p = self.schedule.active(time)
-        rate = self.ratio * p.steer_rate(time) if p is not None else 0.0
+        if p is None:
+            sa, theta_a, rate = 0.0, 0.0, 0.0
+        else:
+            sa, theta_a = p.setpoint(time)
+            rate = self.ratio * p.steer_rate(time)
         return {"automation_setpoint": theta_a, "automation_setpoint_rate": rate, "road_wheel_command": sa,
                 "automation_request": int(self._engaged), "automation_done": done,
                 "confidence": self._confidence, "planner_status": self._status, "planner_solve_time": self._solve,

@@ -65,6 +65,9 @@ class World(Component):
         self.obstacles = place(obstacles, centerline)
         self.length, self.width = vehicle_length, vehicle_width
         self.visibility, self.automation_range = visibility_distance, automation_range
+        # what update reads of each obstacle at 100 Hz, looked up once
+        self._rows = tuple((o, o.index, o.spec.station, o.half_length, o.spec.appear_ttc,
+                            o.spec.hidden_from_human, o.spec.hidden_from_automation) for o in self.obstacles)
         self.reset(None)
 
     def reset(self, rng):
@@ -78,26 +81,27 @@ class World(Component):
     def update(self, time, u):
         s, speed = u["station"], max(u["speed"], 0.1)
         human, auto, events, hit = [], [], [], 0
-        for o in self.obstacles:
-            ahead = o.spec.station - s
-            # time to collision: the gap between the front bumper and the obstacle's near edge
-            # over the speed (the CG's distance would leave ~0.2 s less than 3.2.6's 1 s)
-            gap = ahead - o.half_length - 0.5 * self.length
-            if not self.appeared[o.index] and -o.half_length <= ahead and gap <= o.spec.appear_ttc * speed:
-                self.appeared[o.index] = True
-                events.append(f"appear:{o.index}")
-            if not self.appeared[o.index]:
-                continue
-            if -o.half_length - self.length <= ahead <= self.length + o.half_length + 5.0:
-                c = float(clearance(o.shape, u["x"], u["y"], u["heading"], self.length, self.width))
-                self.min_clearance[o.index] = min(self.min_clearance[o.index], c)
-                if c <= 0.0 and o.index not in self.hit_set:
-                    self.hit_set.add(o.index)
+        length, appeared = self.length, self.appeared
+        for o, index, station, half_length, appear_ttc, hidden_from_human, hidden_from_automation in self._rows:
+            ahead = station - s
+            if not appeared[index]:
+                # time to collision: the gap between the front bumper and the obstacle's near
+                # edge over the speed (the CG's distance would leave ~0.2 s less than 3.2.6's 1 s)
+                if -half_length <= ahead and ahead - half_length - 0.5 * length <= appear_ttc * speed:
+                    appeared[index] = True
+                    events.append(f"appear:{index}")
+                else:
+                    continue
+            if -half_length - length <= ahead <= length + half_length + 5.0:
+                c = float(clearance(o.shape, u["x"], u["y"], u["heading"], length, self.width))
+                self.min_clearance[index] = min(self.min_clearance[index], c)
+                if c <= 0.0 and index not in self.hit_set:
+                    self.hit_set.add(index)
                     hit = 1
-                    events.append(f"hit:{o.index}")
-            if not o.spec.hidden_from_human and -o.half_length <= ahead <= self.visibility:
+                    events.append(f"hit:{index}")
+            if not hidden_from_human and -half_length <= ahead <= self.visibility:
                 human.append(o)
-            if not o.spec.hidden_from_automation and -o.half_length <= ahead <= self.automation_range:
+            if not hidden_from_automation and -half_length <= ahead <= self.automation_range:
                 auto.append(o)
         return {"human_obstacles": tuple(human), "automation_obstacles": tuple(auto), "hit": hit,
                 "hits": len(self.hit_set), "event": ";".join(events)}

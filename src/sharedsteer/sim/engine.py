@@ -111,7 +111,13 @@ class Simulator:
             c.name: [(i, diagram.wiring.get((c.name, i)), c.input_defaults.get(i)) for i in c.inputs]
             for c in diagram.components.values()
         }
+        self._output_keys = {c.name: {k: (c.name, k) for k in c.outputs} for c in diagram.components.values()}
         self.max_lateness = 0.0
+        # which components are due repeats with the least common multiple of the periods once
+        # every offset has passed: the tick's plan is worked out once per phase and reused
+        self._cycle = math.lcm(*self._periods.values()) if self._periods else 1
+        self._settled = max(self._offsets.values(), default=0)
+        self._plans: dict[Any, tuple] = {}
         self.reset()
 
     # -- lifecycle ---------------------------------------------------------------------------
@@ -146,18 +152,17 @@ class Simulator:
         return best
 
     def _inputs(self, c) -> dict[str, Any]:
-        values = self._values
-        return {i: (values.get(src, default) if src is not None else default)
-                for i, src, default in self._sources[c.name]}
+        get = self._values.get  # an unwired input's source is None, never a key: its default
+        return {i: get(src, default) for i, src, default in self._sources[c.name]}
 
     def _publish(self, c, out) -> None:
         if out:
-            name, values = c.name, self._values
+            keys, values = self._output_keys[c.name], self._values
             for k, v in out.items():
-                key = (name, k)
-                if key not in values:
-                    raise InputError(f"component {name!r} wrote an undeclared output {k!r}")
-                values[key] = v
+                try:
+                    values[keys[k]] = v
+                except KeyError:
+                    raise InputError(f"component {c.name!r} wrote an undeclared output {k!r}") from None
 
     def step(self) -> str | None:
         """Execute the current tick (every due component), then move to the next due tick.
@@ -168,13 +173,11 @@ class Simulator:
             raise RuntimeError(f"this run is finished ({self._finished.status}); call reset() to run again")
         tick = self._tick
         t = tick * self.diagram.base_tick
-        due = [c for c in self.diagram.order if self._due(c.name, tick)]
-        stateful = [c for c in due if not c.direct_feedthrough]
+        due, stateful, feedthrough, step = self._plan(tick)
         for c in stateful:
             self._publish(c, c.output(t))
-        for c in due:
-            if c.direct_feedthrough:
-                self._publish(c, c.update(t, self._inputs(c)))
+        for c in feedthrough:
+            self._publish(c, c.update(t, self._inputs(c)))
         for c in stateful:
             c.advance(t, self._inputs(c))
         reason = None
@@ -183,8 +186,20 @@ class Simulator:
             if r:
                 reason = f"{c.name}: {r}"
                 break
-        self._tick = self._next_due_tick(tick)
+        self._tick = tick + step
         return reason
+
+    def _plan(self, tick: int) -> tuple:
+        """``(due, stateful, feedthrough, ticks to the next due tick)`` of ``tick``, cached per phase."""
+        key = (tick - self._settled) % self._cycle if tick >= self._settled else -1 - tick
+        plan = self._plans.get(key)
+        if plan is None:
+            due = [c for c in self.diagram.order if self._due(c.name, tick)]
+            plan = (due, [c for c in due if not c.direct_feedthrough], [c for c in due if c.direct_feedthrough],
+                    self._next_due_tick(tick) - tick)
+            if len(self._plans) < 100_000:
+                self._plans[key] = plan
+        return plan
 
     def run(self, duration: float) -> SimulationResult:
         """Run until a component ends the task or ``duration`` (s) of simulated time has passed."""
