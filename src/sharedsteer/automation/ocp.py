@@ -54,6 +54,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from sharedsteer.automation.compiled import compiled
 from sharedsteer.errors import InputError, require_in
 from sharedsteer.params import param, validate
 
@@ -141,8 +142,10 @@ class NMPCSettings:
                               "active plan's rates (the automation steers, e.g. Automatic); "
                               "'measured' holds the measured rate over t_s and pins the first "
                               "rate to it (the driver shares or holds the wheel)")
-    jit: bool = param(False, "-", "chosen: off by default (compiling the QP data takes about "
-                      "30 s); the benchmark turns it on")
+    jit: bool = param(False, "-", "chosen: compile the QP data of the real-time iteration to C "
+                      "(automation.compiled: cached per machine, about 20 s the first time, "
+                      "identical numbers, 2.4x faster); off here, on in scenario runs where a C "
+                      "compiler is available")
     obstacle_reach: float = param(10.0, "m", "chosen: obstacles up to this far beyond the "
                                   "horizon's reach, or behind the vehicle, are still given a slot",
                                   nonnegative=True)
@@ -374,9 +377,6 @@ class TranscribedOCP:
         self.eval_hard = ca.Function("eval_hard", [w, p], [ca.vertcat(*g_hard)])
         self.n_hard_obstacle_rows = nslot
 
-        opts = {}
-        if s.jit:
-            opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"], "verbose": False}}
         # Gauss-Newton QP of one SQP step at w: min 1/2 dw' H dw + q' dw, lbA <= A dw <= ubA
         J = ca.jacobian(r, w)
         H = 2 * ca.mtimes(J.T, J)
@@ -384,14 +384,17 @@ class TranscribedOCP:
         H = H + 1e-6 * ca.SX.eye(nw)
         q = 2 * ca.mtimes(J.T, r) + ca.gradient(linear, w)
         A = ca.jacobian(g, w)
-        self.qp_data = ca.Function("qp_data", [w, p], [H, q, A, g], ["w", "p"], ["H", "q", "A", "g"], opts)
+        self.qp_data = ca.Function("qp_data", [w, p], [H, q, A, g], ["w", "p"], ["H", "q", "A", "g"])
+        if s.jit:
+            # the one function that gains from C (2.4x); the check's and IPOPT's do not enough
+            self.qp_data = compiled(self.qp_data)
         self.eval_g = ca.Function("eval_g", [w, p], [g, self.f], ["w", "p"], ["g", "f"])
         # everything the acceptance test needs, in one call: the largest dynamics gap, the
         # unrelaxed path rows of nodes 1..N (N, n_path) and the cost
         gap_max = ca.mmax(ca.fabs(g[self.gap_rows.tolist()]))
         hard_rows = ca.reshape(ca.vertcat(*g_hard), self.n_path, N).T
         self.check = ca.Function("check", [w, p], [gap_max, hard_rows, self.f],
-                                 ["w", "p"], ["gap", "hard", "f"], opts)
+                                 ["w", "p"], ["gap", "hard", "f"])
         self.H_sparsity = H.sparsity()
         self.A_sparsity = A.sparsity()
         self._qp_solver = None
