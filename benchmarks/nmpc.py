@@ -156,7 +156,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--duration", type=float, default=90.0)
-    ap.add_argument("--no-jit", action="store_true", help="do not JIT-compile the QP data (about 30 s)")
+    ap.add_argument("--no-jit", action="store_true", help="do not compile the QP data to C (compiled once per machine, about 20 s, then cached)")
     ap.add_argument("--no-baseline", action="store_true")
     args = ap.parse_args(argv)
 

@@ -1,12 +1,12 @@
 """Speed of virtual runs and studies (DESIGN.md targets), printed as JSON.
 
 * one 90 s Chapter 2 run with the NMPC (scheme ``automatic``) and one with the synthetic driver
-  (``hsc``): wall time, excluding the one-off build and numba/CasADi compilation of a first run;
-  target <= 1.5 s;
+  (``hsc``): wall time, excluding the one-off build and numba/CasADi compilation of a first run,
+  median of ``--repeats`` runs scaled to 90 s simulated; target <= 1.5 s (for the NMPC alone);
 * optionally (``--full``) the whole Chapter 2 (11 participants) and Chapter 3 (64) replications
   on all cores: target <= 5 min each.
 
-Usage: .venv/bin/python benchmarks/virtual_study.py [--full] [--workers N]
+Usage: .venv/bin/python benchmarks/virtual_study.py [--full] [--workers N] [--repeats 5]
 """
 
 from __future__ import annotations
@@ -14,21 +14,34 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import tempfile
 import time
 
 
-def one_run(scheme: str, seed: int = 3) -> dict:
+def one_run(scheme: str, seed: int = 3, repeats: int = 5) -> dict:
+    """Wall time of one Chapter 2 run, ``repeats`` times (the same run: the results are identical).
+
+    The run ends at the end of the track (85-88 s simulated); ``wall_s_per_90_s`` scales the
+    median to the 90 s of the target. The minimum is the cost with the least interference from
+    the rest of the machine (on this VM repeats of the same run vary by 10-20 %).
+    """
     from sharedsteer.scenarios.run import build_run
 
     warm = build_run("ch2", scheme=scheme, seed=seed, duration=2.0)
     warm.run()  # compile everything once
     planner = getattr(warm.components.get("automation"), "planner", None)
-    run = build_run("ch2", scheme=scheme, seed=seed, planner=planner)
-    t = time.perf_counter()
-    res = run.run()
-    wall = time.perf_counter() - t
-    return {"scheme": scheme, "simulated_s": res.time, "wall_s": wall, "real_time_factor": res.time / wall,
+    walls, cpus = [], []
+    for _ in range(repeats):
+        run = build_run("ch2", scheme=scheme, seed=seed, planner=planner)
+        t, c = time.perf_counter(), time.process_time()
+        res = run.run()
+        walls.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
+    median = statistics.median(walls)
+    return {"scheme": scheme, "seed": seed, "simulated_s": res.time, "repeats": repeats, "wall_s_min": min(walls),
+            "wall_s_median": median, "wall_s_max": max(walls), "wall_s_per_90_s": median * 90.0 / res.time,
+            "cpu_s_median": statistics.median(cpus), "real_time_factor": res.time / median,
             "target_wall_s_for_90_s": 1.5}
 
 
@@ -46,8 +59,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--full", action="store_true", help="also time the full Chapter 2 and 3 replications")
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--repeats", type=int, default=5, help="runs timed per scheme (default 5)")
     a = ap.parse_args()
-    out = {"cpu_count": os.cpu_count(), "runs": [one_run("automatic"), one_run("hsc"), one_run("manual")]}
+    out = {"cpu_count": os.cpu_count(),
+           "runs": [one_run(s, repeats=a.repeats) for s in ("automatic", "hsc", "manual")]}
     if a.full:
         out["studies"] = [study("ch2", a.workers), study("ch3", a.workers)]
     print(json.dumps(out, indent=2))

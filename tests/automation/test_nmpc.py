@@ -238,3 +238,27 @@ def test_a_plan_made_without_authority_starts_where_the_wheel_is(centerline, sta
     assert delivered[False] == pytest.approx(0.05 + 0.03 * 0.3)
     assert abs(delivered[True] - 0.05) < abs(delivered[False] - 0.05)
 
+
+
+def test_a_converged_infeasible_iteration_falls_back_without_ipopt(centerline, start, monkeypatch):
+    # an obstacle 6 m ahead and 2.6 m to the right: the vehicle passes it 2.6 m from its centre
+    # whatever it does in the 0.6 s it has, inside the 1 + 2 m the constraint asks, and the
+    # Gauss-Newton iteration settles on the least violating plan. IPOPT, warm-started there,
+    # returns the same violation (the measurement behind converged_step), so with the default
+    # step it is skipped; with converged_step = 0 it runs
+    x, y = centerline.to_cartesian(6.0, -2.6)
+    obstacle = circle(float(x), float(y), 1.0, "beside")
+    outcomes = {}
+    for step in (NMPCSettings().converged_step, 0.0):
+        p = NMPCPlanner(centerline, hmmwv_ocp_model(), NMPCSettings(timeout=2.0, converged_step=step))
+        calls = []
+        original = p._converged
+        monkeypatch.setattr(p, "_converged", lambda *a, _o=original: calls.append(1) or _o(*a))
+        p.plan(start, 0.0, [], 0.0)  # a first, feasible plan to fall back on
+        plan = p.plan(start, 0.3, [obstacle], 0.0)
+        assert not plan.ok
+        outcomes[step] = (len(calls), p.log[-1].max_violation, plan.status)
+    skipped, run = outcomes[NMPCSettings().converged_step], outcomes[0.0]
+    assert skipped[0] == 0 and "rti converged" in skipped[2]
+    assert run[0] == 1 and "ipopt" in run[2]
+    assert run[1] == pytest.approx(skipped[1], rel=1e-3)  # IPOPT found nothing better

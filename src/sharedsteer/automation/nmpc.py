@@ -413,9 +413,15 @@ class NMPCPlanner:
             if best[0] is not None and best[1] > self.settings.accept_violation and more > 0:
                 best = self._rti_iterations(best[0], x0, slots, lbw, ubw, more)
                 iters += best[3]
-            w_new, viol, p, _, msg, cost = best
+            w_new, viol, p, _, msg, cost, last_step = best
             if w_new is not None and viol <= self.settings.accept_violation:
                 status = "rti"
+            elif w_new is not None and last_step <= self.settings.converged_step:
+                # the iteration has converged to a plan that violates the constraints: a
+                # stationary point of the relaxed problem, where IPOPT warm-started from it
+                # stops too (measured: same violation every time), so go straight to the fallback
+                msg = f"rti converged with violation {viol:.3g} > {self.settings.accept_violation}"
+                w_new = None
             else:
                 w_start = w_new if w_new is not None else candidates[0]
                 w_new, viol, it, msg2 = self._converged(w_start, p, lbw, ubw, start)
@@ -548,21 +554,23 @@ class NMPCPlanner:
     def _rti_iterations(self, w, x0, slots, lbw, ubw, max_iterations: int):
         """Up to ``max_iterations`` Gauss-Newton steps from ``w``, stopping when acceptable.
 
-        Returns ``(w, violation, p, iterations, message, cost)``.
+        Returns ``(w, violation, p, iterations, message, cost, last_step)``; ``last_step`` is the
+        largest change of any variable in the last iteration (inf without a solution).
         """
         w_it = w
         w_new, viol, msg, p = None, np.inf, "", None
-        iters = 0
+        iters, last_step = 0, np.inf
         for iters in range(1, int(max_iterations) + 1):
             # (re-)reference and (re-)linearise at the current iterate
             states_it, _ = self.ocp.unpack(w_it)
             p = self.ocp.parameters(x0, self._reference(states_it, x0), slots)
             w_new, viol, msg = self._rti(w_it, p, lbw, ubw)
+            last_step = float(np.max(np.abs(w_new - w_it))) if w_new is not None else np.inf
             if w_new is None or viol <= self.settings.accept_violation:
                 break
             w_it = w_new
         cost = self._last_cost if w_new is not None else np.inf
-        return w_new, viol, p, iters, msg, cost
+        return w_new, viol, p, iters, msg, cost, last_step
 
     def _penetrates(self, w, slot) -> bool:
         """True when the warm start enters the expanded ellipse of ``slot`` by more than 5 %."""

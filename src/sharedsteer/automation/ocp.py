@@ -133,6 +133,14 @@ class NMPCSettings:
     rti_max_iterations: int = param(3, "-", "chosen: extra Gauss-Newton iterations (about 1-2 ms "
                                     "each) before the converged fallback when the first leaves a "
                                     "violation", positive=True)
+    converged_step: float = param(0.05, "m, rad, m/s, rad/s (the variables' own units)",
+                                  "chosen: an RTI whose last Gauss-Newton step moved no "
+                                  "variable by more than this has converged; if its plan still "
+                                  "violates the constraints the planner falls back without "
+                                  "IPOPT. Measured on 16 Chapter 2 runs: IPOPT warm-started "
+                                  "after such a step returned the same violation in every "
+                                  "case; its 6 acceptable plans in 163 calls all followed "
+                                  "steps of 1.7 or more", nonnegative=True)
     first_plan_iterations: int = param(10, "-", "chosen: the first plan of a run or take-over "
                                        "starts from a zero-rate rollout bent around the "
                                        "obstacles; ten Gauss-Newton steps converge it in the "
