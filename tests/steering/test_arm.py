@@ -58,3 +58,14 @@ def test_custom_fit_and_validation():
         ArmImpedanceFit(arm_damping=(0.56, -0.7, 1.0))
     with pytest.raises(InputError, match="load_torque must be finite"):
         arm_impedance(np.nan)
+
+
+def test_scalar_and_array_loads_give_the_same_impedance_to_the_last_bit():
+    # the driver calls with one float per sample (a plain-Python path); arrays go through numpy
+    rng = np.random.default_rng(7)
+    loads = np.concatenate([rng.uniform(-15.0, 15.0, 2000), [0.0, 3.3, -3.3, 10.22, -10.22, 25.0, 1e-300]])
+    k_arr, b_arr = arm_impedance(loads)
+    for load, k, b in zip(loads, k_arr, b_arr):
+        assert arm_impedance(float(load)) == (k, b)
+    with pytest.raises(InputError):
+        arm_impedance(float("nan"))
