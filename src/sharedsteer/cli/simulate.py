@@ -75,8 +75,8 @@ def _demo(args) -> int:
 
     report = build_report(result.study_dir, out / "ch2_report.html")
     print(f"3. Report with the tables, statistics and figures of 2.3: {report.html}")
-    print("   The virtual replication is work in progress: docs/virtual-studies.md says where it agrees "
-          "with the published study and where not.")
+    print("   Where the full virtual replication agrees with the published study, where it does not, "
+          "and why: docs/virtual-studies.md.")
     return 0 if res.success and not result.failed else 1
 
 
