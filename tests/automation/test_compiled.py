@@ -60,6 +60,16 @@ def test_compilation_can_be_turned_off(monkeypatch):
 
 
 @needs_cc
+def test_an_unwritable_cache_turns_automatic_compilation_off_and_names_the_fix(tmp_path, monkeypatch):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("SHAREDSTEER_CACHE", str(blocker))  # the cache would go under a file
+    assert not compiled_module.available()
+    with pytest.raises(InputError, match="SHAREDSTEER_CACHE"):
+        compiled(_function())
+
+
+@needs_cc
 def test_a_run_with_the_compiled_qp_data_is_identical_to_one_without(monkeypatch):
     from sharedsteer.scenarios.run import build_run
 

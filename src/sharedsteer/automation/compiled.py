@@ -39,8 +39,15 @@ def compiler() -> str | None:
 
 
 def available() -> bool:
-    """Whether automatic compilation is possible and not turned off (``SHAREDSTEER_COMPILE=0``)."""
-    return os.environ.get("SHAREDSTEER_COMPILE", "1") != "0" and compiler() is not None
+    """Whether automatic compilation is possible (a C compiler, a writable cache) and not turned
+    off (``SHAREDSTEER_COMPILE=0``)."""
+    if os.environ.get("SHAREDSTEER_COMPILE", "1") == "0" or compiler() is None:
+        return False
+    try:
+        cache_dir().mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    return os.access(cache_dir(), os.W_OK)
 
 
 def cache_dir() -> Path:
@@ -73,7 +80,11 @@ def compiled(function: ca.Function) -> ca.Function:
         folder = cache_dir()
         library = folder / f"{name}-{key}.so"
         if not library.exists():
-            folder.mkdir(parents=True, exist_ok=True)
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise InputError(f"cannot create the compile cache {folder}: {exc.strerror}; set "
+                                 "SHAREDSTEER_CACHE to a writable folder or SHAREDSTEER_COMPILE=0") from None
             # one process compiles, the others (study workers starting together) wait for it
             with open(folder / f"{name}-{key}.lock", "w") as lock:
                 fcntl.flock(lock, fcntl.LOCK_EX)
