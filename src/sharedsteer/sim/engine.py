@@ -114,10 +114,10 @@ class Simulator:
         self._output_keys = {c.name: {k: (c.name, k) for k in c.outputs} for c in diagram.components.values()}
         self.max_lateness = 0.0
         # which components are due repeats with the least common multiple of the periods once
-        # every offset has passed: the tick's plan is worked out once per phase and reused
+        # every offset has passed: each phase is worked out once and reused
         self._cycle = math.lcm(*self._periods.values()) if self._periods else 1
         self._settled = max(self._offsets.values(), default=0)
-        self._plans: dict[Any, tuple] = {}
+        self._schedules: dict[Any, tuple] = {}
         self.reset()
 
     # -- lifecycle ---------------------------------------------------------------------------
@@ -173,7 +173,7 @@ class Simulator:
             raise RuntimeError(f"this run is finished ({self._finished.status}); call reset() to run again")
         tick = self._tick
         t = tick * self.diagram.base_tick
-        due, stateful, feedthrough, step = self._plan(tick)
+        due, stateful, feedthrough, step = self._schedule(tick)
         for c in stateful:
             self._publish(c, c.output(t))
         for c in feedthrough:
@@ -189,17 +189,17 @@ class Simulator:
         self._tick = tick + step
         return reason
 
-    def _plan(self, tick: int) -> tuple:
+    def _schedule(self, tick: int) -> tuple:
         """``(due, stateful, feedthrough, ticks to the next due tick)`` of ``tick``, cached per phase."""
         key = (tick - self._settled) % self._cycle if tick >= self._settled else -1 - tick
-        plan = self._plans.get(key)
-        if plan is None:
+        entry = self._schedules.get(key)
+        if entry is None:
             due = [c for c in self.diagram.order if self._due(c.name, tick)]
-            plan = (due, [c for c in due if not c.direct_feedthrough], [c for c in due if c.direct_feedthrough],
+            entry = (due, [c for c in due if not c.direct_feedthrough], [c for c in due if c.direct_feedthrough],
                     self._next_due_tick(tick) - tick)
-            if len(self._plans) < 100_000:
-                self._plans[key] = plan
-        return plan
+            if len(self._schedules) < 100_000:
+                self._schedules[key] = entry
+        return entry
 
     def run(self, duration: float) -> SimulationResult:
         """Run until a component ends the task or ``duration`` (s) of simulated time has passed."""
