@@ -83,3 +83,12 @@ def test_a_run_with_the_compiled_qp_data_is_identical_to_one_without(monkeypatch
         logs.append((state, [(r.t0, r.status, r.iterations, r.max_violation)
                              for r in run.components["automation"].planner.log]))
     assert logs[0] == logs[1] and len(logs[0][1]) > 50
+
+
+def test_scheme_settings_give_active_safety_its_rate_limit_and_compile_where_possible():
+    from sharedsteer.automation.ocp import NMPCSettings, scheme_settings
+
+    assert scheme_settings("active_safety").max_steer_rate == 0.18  # REFERENCES.md section 1
+    assert scheme_settings("hsc").max_steer_rate == NMPCSettings().max_steer_rate
+    assert scheme_settings("autopilot", timeout=5.0).timeout == 5.0
+    assert scheme_settings("automatic").jit == compiled_module.available()

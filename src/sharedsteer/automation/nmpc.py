@@ -32,6 +32,7 @@ import numpy as np
 
 from sharedsteer.automation.ocp import NX, OBSTACLE_FIELDS, NMPCSettings, OCPModel, TranscribedOCP
 from sharedsteer.errors import InputError, require_finite
+from sharedsteer.interpolate import interp_scalar
 
 
 class PerceivedObstacle(NamedTuple):
@@ -146,16 +147,7 @@ class Plan:
         """
         if isinstance(t, float):
             times, angles, _ = self._nodes
-            k = bisect.bisect_right(times, t)
-            if k == 0:
-                return angles[0]
-            if k == len(times):
-                return angles[-1]
-            t0 = times[k - 1]
-            if t == t0:
-                return angles[k - 1]
-            # numpy.interp's arithmetic, so both paths agree to the last bit
-            return (angles[k] - angles[k - 1]) / (times[k] - t0) * (t - t0) + angles[k - 1]
+            return interp_scalar(t, times, angles)
         out = np.interp(t, self.times, self.states[:, 5])
         return float(out) if np.ndim(out) == 0 else out
 

@@ -54,6 +54,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from sharedsteer.automation.compiled import available as compiled_available
 from sharedsteer.automation.compiled import compiled
 from sharedsteer.errors import InputError, require_in
 from sharedsteer.params import param, validate
@@ -181,6 +182,15 @@ def active_safety_settings(base: NMPCSettings | None = None) -> NMPCSettings:
     """Settings of the active-safety mode: steering-rate limit 0.18 rad/s (REFERENCES.md section 1)."""
     base = base if base is not None else NMPCSettings()
     return dataclasses.replace(base, max_steer_rate=0.18)
+
+
+def scheme_settings(scheme: str, **overrides) -> NMPCSettings:
+    """The NMPC settings a Chapter 2 scheme runs with: :func:`active_safety_settings` for
+    ``active_safety``, the defaults otherwise, with the QP data compiled to C wherever
+    :func:`automation.compiled.available` (the same plans, shorter solves); ``overrides`` are
+    further :class:`NMPCSettings` fields."""
+    base = NMPCSettings(**{"jit": compiled_available(), **overrides})
+    return active_safety_settings(base) if scheme == "active_safety" else base
 
 
 @dataclass(frozen=True)

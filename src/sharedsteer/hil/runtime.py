@@ -415,9 +415,8 @@ def _planner_main(conn, scenario, scheme):  # pragma: no cover - runs in the chi
 
     drop_realtime_priority()  # a FIFO solve at the loop's priority would hold a CPU the loop needs
     raise_nice(-10)  # but ahead of the browser and other jobs: a stalled replan is a safe state
-    from sharedsteer.automation.compiled import available as compiled_available
     from sharedsteer.automation.nmpc import NMPCPlanner
-    from sharedsteer.automation.ocp import NMPCSettings, active_safety_settings
+    from sharedsteer.automation.ocp import scheme_settings
     from sharedsteer.automation.vehicle_model import ocp_model
     from sharedsteer.models.vehicles import get_vehicle
     from sharedsteer.scenarios.run import road_of
@@ -425,8 +424,7 @@ def _planner_main(conn, scenario, scheme):  # pragma: no cover - runs in the chi
 
     sc = scenario_from_dict(scenario) if isinstance(scenario, dict) else load_scenario(scenario)
     vehicle = get_vehicle(sc.vehicle)
-    base = NMPCSettings(jit=compiled_available())  # compiled QP data: shorter solves, same plans
-    settings = active_safety_settings(base) if scheme == "active_safety" else base
+    settings = scheme_settings(scheme)
     planner = NMPCPlanner(road_of(sc).centerline, ocp_model(sc.vehicle, sc.speed), settings,
                           steering_ratio=vehicle.steering_ratio)
     conn.send(("ready", settings))

@@ -24,13 +24,13 @@ co-contraction has an upper limit and the data stop there. Validity: ``0 <= |T| 
 
 from __future__ import annotations
 
-import bisect
 import dataclasses
 import math
 
 import numpy as np
 
 from sharedsteer.errors import InputError, require_finite
+from sharedsteer.interpolate import interp_scalar
 from sharedsteer.params import param
 
 __all__ = ["ArmImpedanceFit", "DEFAULT_ARM_FIT", "EVASION_ANGLE", "COUPLED_HIGH_LOAD_TORQUE",
@@ -127,16 +127,10 @@ def arm_impedance(load_torque, fit: ArmImpedanceFit = DEFAULT_ARM_FIT):
     if not isinstance(fit, ArmImpedanceFit):
         raise InputError(f"fit must be an ArmImpedanceFit, got {type(fit).__name__}")
     if isinstance(load_torque, float) and math.isfinite(load_torque):
-        # one driver sample (100 Hz): plain floats, numpy.interp's arithmetic
-        load, t = abs(load_torque), fit.load_torque
-        if load >= t[-1]:
-            return float(fit.arm_stiffness[-1]), float(fit.arm_damping[-1])
-        i = bisect.bisect_right(t, load) - 1
-        if load == t[i]:
-            return float(fit.arm_stiffness[i]), float(fit.arm_damping[i])
-        k, b = fit.arm_stiffness, fit.arm_damping
-        return ((k[i + 1] - k[i]) / (t[i + 1] - t[i]) * (load - t[i]) + k[i],
-                (b[i + 1] - b[i]) / (t[i + 1] - t[i]) * (load - t[i]) + b[i])
+        # one driver sample (100 Hz): the same values without numpy's per-call overhead
+        load = abs(load_torque)
+        return (interp_scalar(load, fit.load_torque, fit.arm_stiffness),
+                interp_scalar(load, fit.load_torque, fit.arm_damping))
     load = np.abs(np.asarray(load_torque, dtype=float))
     require_finite("load_torque", load)
     # np.interp holds the end values outside the points: the documented saturation rule

@@ -285,8 +285,7 @@ def build_run(scenario: Scenario | str, *, scheme: str = "manual", seed: int = 0
     if kind == "nmpc":
         from sharedsteer.automation.active_safety import ActiveSafetySupervisor
         from sharedsteer.automation.nmpc import NMPCPlanner
-        from sharedsteer.automation.compiled import available as compiled_available
-        from sharedsteer.automation.ocp import NMPCSettings, active_safety_settings
+        from sharedsteer.automation.ocp import scheme_settings
         from sharedsteer.automation.vehicle_model import ocp_model
 
         model = ocp_model(scenario.vehicle, scenario.speed)
@@ -297,9 +296,7 @@ def build_run(scenario: Scenario | str, *, scheme: str = "manual", seed: int = 0
             # on the virtual clock a slow solve costs no simulated time: no wall-clock timeout, so
             # the same seed gives the same run however loaded the machine is
             timing = {} if clock == "wall" else {"timeout": VIRTUAL_SOLVE_TIMEOUT}
-            # compiled QP data where a C compiler is available: the same numbers, faster
-            base = NMPCSettings(**timing, jit=compiled_available())
-            settings = active_safety_settings(base) if scheme == "active_safety" else base
+            settings = scheme_settings(scheme, **timing)
             planner = NMPCPlanner(cl, model, settings, steering_ratio=vehicle.steering_ratio)
         auto = b.add(NmpcAutomation(planner, ActiveSafetySupervisor(cl, model), steering_ratio=vehicle.steering_ratio,
                                     intervene=(scheme == "active_safety"), period=period))
