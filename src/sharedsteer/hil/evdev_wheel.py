@@ -1,12 +1,29 @@
-"""Linux force-feedback wheels through evdev (REFERENCES.md section 4).
+"""Linux force-feedback wheels through evdev (REFERENCES.md section 4, docs/simulator.md "Wheels").
 
 The wheel's absolute axis (``ABS_X`` by default) gives the angle through a calibration (the raw
 centre, the lock-to-lock range in degrees, the direction); a key (``BTN_TRIGGER`` by default, or
-any code) is the red button. The motor torque is one ``FF_CONSTANT`` effect, uploaded once with
-id -1 and then updated in place with the same id at the device rate (``update_period``, 2 ms:
-kernel wheel drivers such as new-lg4ff accept about 500 updates a second), with the kernel's
-autocentering switched off (the simulator renders centering itself) and the torque clipped to
-``torque_limit``. ``level = torque / max_torque`` scaled to the int16 range of the effect.
+any code) is the red button. The motor torque is one ``FF_CONSTANT`` effect, uploaded with id -1
+and then updated in place with the same id at most every ``update_period`` (2 ms: new-lg4ff's
+timer), with the kernel's autocentering switched off (the simulator renders centering itself).
+The rig's torque reaches the device through a :class:`~sharedsteer.hil.wheels.TorqueMap`
+(explicit scale, hard limit, every saturation counted).
+
+Keeping the force on. The effect is uploaded with ``replay_length_ms`` (0 = endless for the
+ff-memless drivers, new-lg4ff, hid-tmff2 and hid-fanatecff, which stop an effect only "if
+replay.length" is non-zero; 65535 = the PID null duration for hid-pidff, which before Linux 6.15
+plays nothing for 0: the profiles cite the driver sources). Play is re-issued whenever the
+effect may have stopped: at start, on the first command after a pause (no command for
+``pause_gap``, e.g. between trials or after :meth:`stop`), every ``replay_interval`` seconds
+(2 s) whatever happens, and after any failed upload (the effect is then created anew). On the
+drivers read, playing a playing effect restarts it with the same level: harmless.
+
+Restoring the device. :meth:`start` remembers the autocenter (from the driver's sysfs attribute
+where there is one, else the profile's default) and the gain to restore; :meth:`restore` (from
+:meth:`close`, ``with``, an ``atexit`` hook and a SIGTERM handler) zeroes and erases the effect
+and writes back FF_GAIN and FF_AUTOCENTER. ``kill -9`` runs none of this: the kernel then erases
+the effects the process uploaded when it closes the file (so the force stops), but the gain and
+autocenter stay as the run set them (gain full, autocenter off) until the next program sets them
+or the wheel is re-plugged.
 
 ``python-evdev`` is imported only when a wheel is opened; without it :meth:`EvdevWheel.open`
 raises an :class:`~sharedsteer.errors.InputError` that says ``pip install evdev``. Tests pass a
@@ -15,12 +32,22 @@ fake ``backend`` (a module-like object with ``InputDevice``, ``ecodes``, ``ff``,
 
 from __future__ import annotations
 
+import atexit
+import errno
 import math
+import os
+import signal
+import threading
 import time as _time
+import weakref
 from dataclasses import dataclass
 
 from sharedsteer.errors import InputError
 from sharedsteer.hil.rig import BUTTON_RED, FLAG_ENABLED
+from sharedsteer.hil.wheels import TorqueMap
+
+MAX_CONSECUTIVE_ERRORS = 20
+"""Failed uploads in a row after which the device counts as lost (chosen)."""
 
 
 def load_backend():
@@ -37,12 +64,18 @@ def load_backend():
 
 @dataclass(frozen=True)
 class EvdevCalibration:
-    """How raw axis values become the steering-wheel angle (rad, positive left).
+    """How raw axis values become the steering-wheel angle (rad, positive left) and rig torque
+    becomes the effect level.
 
     ``center`` raw value at the straight-ahead position (None: the middle of the axis range);
     ``range_deg`` lock-to-lock rotation (900 for a Logitech G29/G920); ``invert`` when the axis
-    grows to the left. ``max_torque`` is the wheel's torque at full effect level (N m, about 2.2
-    for a G29); ``torque_limit`` clips every command (N m).
+    grows to the left; ``force_invert`` when a positive level turns the wheel right (None: the
+    same as ``invert``). ``max_torque`` is the wheel's torque at full effect level (N m, about 2.2
+    for a G29); ``torque_limit`` the hard limit at the device (N m); ``torque_scale`` N m of rig
+    torque per N m at the device (1: rendered as is). ``replay_length_ms``, ``replay_interval``
+    (s), ``pause_gap`` (s): see the module docstring. ``restore_gain``/``restore_autocenter``
+    (0..65535) are written back on exit; ``autocenter_attribute`` names the driver's sysfs
+    attribute to read the autocenter from before the run ('' = none).
     """
 
     axis: str = "ABS_X"
@@ -54,33 +87,112 @@ class EvdevCalibration:
     torque_limit: float = 2.2
     update_period: float = 0.002
     rate_filter_hz: float = 30.0
+    torque_scale: float = 1.0
+    force_invert: bool | None = None
+    replay_length_ms: int = 0
+    replay_interval: float = 2.0
+    pause_gap: float = 0.25
+    restore_gain: int = 0xFFFF
+    restore_autocenter: int = 0
+    autocenter_attribute: str = ""
+    profile: str = ""
 
     def __post_init__(self):
-        for name in ("range_deg", "max_torque", "update_period", "rate_filter_hz"):
+        for name in ("range_deg", "max_torque", "update_period", "rate_filter_hz", "torque_scale", "replay_interval",
+                     "pause_gap"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise InputError(f"evdev calibration {name} must be a positive number, got {v!r}")
         if not (0 <= self.torque_limit <= self.max_torque):
             raise InputError(f"torque_limit must be within 0..max_torque ({self.max_torque} N m), "
                              f"got {self.torque_limit!r}")
+        for name in ("replay_length_ms", "restore_gain", "restore_autocenter"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and 0 <= v <= 0xFFFF):
+                raise InputError(f"evdev calibration {name} must be an integer 0..65535, got {v!r}")
+
+    @property
+    def torque_map(self) -> TorqueMap:
+        force_inverted = self.invert if self.force_invert is None else self.force_invert
+        # a zero limit (motor off) still needs a valid map: the level limit is then 0
+        return TorqueMap(scale=self.torque_scale, limit_nm=max(self.torque_limit, 1e-12),
+                         peak_torque_nm=self.max_torque, level_left_sign=-1 if force_inverted else 1)
+
+
+# --- restoring devices on exit, crash and SIGTERM -------------------------------------------------
+
+_OPEN_WHEELS: "weakref.WeakSet[EvdevWheel]" = weakref.WeakSet()
+_handlers_installed = False
+_previous_sigterm = None
+
+
+def _restore_all() -> None:
+    for w in list(_OPEN_WHEELS):
+        w.restore()
+
+
+def _on_sigterm(signum, frame):
+    _restore_all()
+    prev = _previous_sigterm
+    if callable(prev) and prev not in (signal.SIG_IGN, signal.SIG_DFL):
+        prev(signum, frame)
+        return
+    raise SystemExit(128 + signum)  # unwinds through every finally (run log, UI server)
+
+
+def _install_handlers() -> None:
+    """One atexit hook and one SIGTERM handler for every open wheel (main thread only: Python
+    delivers signals there; a wheel opened elsewhere still has atexit and its own finally)."""
+    global _handlers_installed, _previous_sigterm
+    if _handlers_installed:
+        return
+    atexit.register(_restore_all)
+    if threading.current_thread() is threading.main_thread():
+        _previous_sigterm = signal.getsignal(signal.SIGTERM)
+        signal.signal(signal.SIGTERM, _on_sigterm)
+    _handlers_installed = True
+
+
+def sysfs_attribute(device_path: str, attribute: str, sysfs_root: str = "/sys") -> str:
+    """Path of a driver attribute of the HID device behind ``/dev/input/eventN``:
+    ``<sysfs_root>/class/input/eventN/device/device/<attribute>``."""
+    return os.path.join(sysfs_root, "class", "input", os.path.basename(device_path), "device", "device", attribute)
+
+
+def read_sysfs_int(device_path: str, attribute: str, sysfs_root: str = "/sys") -> int | None:
+    """The integer in a driver attribute, or None when there is none or it cannot be read."""
+    if not attribute or not device_path:
+        return None
+    try:
+        with open(sysfs_attribute(device_path, attribute, sysfs_root), encoding="ascii") as fh:
+            return int(fh.read().strip())
+    except (OSError, ValueError):
+        return None
 
 
 class EvdevWheel:
     """A force-feedback wheel behind the same device interface as :class:`~sharedsteer.hil.rig.UdpWheel`:
-    ``start``, ``read() -> (angle, rate, buttons)``, ``command(torque, flags)``, ``lost``, ``stop``."""
+    ``start``, ``read() -> (angle, rate, buttons)``, ``command(torque, flags)``, ``lost``, ``stop``.
+
+    Counters (also in :meth:`describe` and :meth:`statistics`): ``uploads``, ``plays``,
+    ``upload_errors``; ``saturations`` (commands beyond the hard limit) and ``saturated_time``
+    (s, the clock time those commands were held); ``device_torque`` the last torque sent (N m).
+    """
 
     kind = "evdev"
 
     def __init__(self, device, backend, calibration: EvdevCalibration = EvdevCalibration(), *,
-                 clock=_time.perf_counter):
+                 clock=_time.perf_counter, sysfs_root: str = "/sys"):
         self.dev, self.backend, self.cal, self.clock = device, backend, calibration, clock
+        self.sysfs_root = sysfs_root
+        self.torque_map = calibration.torque_map
         e = backend.ecodes
         try:
             self.axis_code = getattr(e, calibration.axis)
             self.button_code = getattr(e, calibration.button)
         except AttributeError as exc:
             raise InputError(f"unknown evdev code {exc.name if hasattr(exc, 'name') else exc}; use names such as "
-                             "ABS_X, ABS_WHEEL, BTN_TRIGGER, BTN_SOUTH") from None
+                             "ABS_X, ABS_WHEEL, BTN_TRIGGER, BTN_SOUTH (--evdev-axis, --evdev-button)") from None
         caps = device.capabilities()
         if self.axis_code not in [c if isinstance(c, int) else c[0] for c in caps.get(e.EV_ABS, [])]:
             raise InputError(f"{device.path} ({device.name}) has no {calibration.axis} axis; choose --evdev-axis")
@@ -100,29 +212,25 @@ class EvdevWheel:
         self.effect_id = -1
         self.level = 0
         self._last_upload = -math.inf
-        self.uploads = 0
+        self._last_play = -math.inf
+        self._last_command = None
+        self._need_play = True
+        self._errors_in_row = 0
+        self.uploads = self.plays = self.upload_errors = 0
+        self.saturations = 0
+        self.saturated_time = 0.0
+        self.device_torque = 0.0
         self._lost = False
+        self._restore_pending = False
+        self._restore_values = (calibration.restore_gain, calibration.restore_autocenter)
         self.latency = 0.0
 
     @classmethod
     def open(cls, path: str | None = None, calibration: EvdevCalibration = EvdevCalibration(), *, backend=None):
         """Open ``path`` or the first device with an absolute axis and FF_CONSTANT."""
         backend = backend or load_backend()
-        e = backend.ecodes
-        paths = [path] if path else list(backend.list_devices())
-        for p in paths:
-            try:
-                dev = backend.InputDevice(p)
-            except OSError as exc:
-                if path:
-                    raise InputError(f"cannot open {p} ({exc.strerror}); check the path and that you may read "
-                                     "it (the input group or a udev rule)") from None
-                continue
-            caps = dev.capabilities()
-            if path or (e.FF_CONSTANT in caps.get(e.EV_FF, []) and caps.get(e.EV_ABS)):
-                return cls(dev, backend, calibration)
-        raise InputError("no force-feedback wheel found among /dev/input/event*; plug one in, pass --device PATH, "
-                         "or use --wheel udp / keyboard")
+        dev = find_device(path, backend)
+        return cls(dev, backend, calibration)
 
     def _angle(self, raw: float) -> float:
         return (raw - self.center) * self.rad_per_count
@@ -130,13 +238,22 @@ class EvdevWheel:
     # -- device interface ---------------------------------------------------------------------
     def start(self) -> None:
         e = self.backend.ecodes
+        if not self._restore_pending:
+            # what to write back on exit: the driver's current autocenter where it can be read
+            ac = read_sysfs_int(getattr(self.dev, "path", ""), self.cal.autocenter_attribute, self.sysfs_root)
+            self._restore_values = (self.cal.restore_gain, self.cal.restore_autocenter if ac is None else ac)
+            _OPEN_WHEELS.add(self)
+            _install_handlers()
+            self._restore_pending = True
         try:
             self.dev.write(e.EV_FF, e.FF_AUTOCENTER, 0)  # the simulator renders centering itself
             self.dev.write(e.EV_FF, e.FF_GAIN, 0xFFFF)
         except OSError:
             self._lost = True
         self._t_prev = self.clock()
+        self._need_play = True
         self._set_level(0, force=True)
+        self._keep_playing(self.clock())
 
     def read(self):
         e = self.backend.ecodes
@@ -167,51 +284,144 @@ class EvdevWheel:
     def _effect(self, level: int):
         ff, e = self.backend.ff, self.backend.ecodes
         constant = ff.Constant(level, ff.Envelope(0, 0, 0, 0))
-        return ff.Effect(e.FF_CONSTANT, self.effect_id, 0x4000, ff.Trigger(0, 0), ff.Replay(0xFFFF, 0),
-                         ff.EffectType(ff_constant_effect=constant))
+        # direction 0x4000: the wheel axis of every driver read (hid-pidff's FIX_WHEEL_DIRECTION
+        # quirk forces the same); replay length: the driver's endless value (profile)
+        return ff.Effect(e.FF_CONSTANT, self.effect_id, 0x4000, ff.Trigger(0, 0),
+                         ff.Replay(self.cal.replay_length_ms, 0), ff.EffectType(ff_constant_effect=constant))
+
+    def _device_error(self, exc: OSError) -> None:
+        """A failed upload or play: unplugged -> lost; otherwise create the effect anew and play
+        it at the next command (a driver may have dropped it, e.g. after a USB reset)."""
+        self.upload_errors += 1
+        self._errors_in_row += 1
+        if exc.errno in (errno.ENODEV, errno.ENXIO) or self._errors_in_row >= MAX_CONSECUTIVE_ERRORS:
+            self._lost = True
+        self.effect_id = -1
+        self._need_play = True
+        self._last_upload = -math.inf
 
     def _set_level(self, level: int, force: bool = False) -> None:
         now = self.clock()
-        if not force and (level == self.level or now - self._last_upload < self.cal.update_period):
+        if not force and self.effect_id != -1 and (level == self.level
+                                                   or now - self._last_upload < self.cal.update_period):
             return
         try:
-            first = self.effect_id == -1
+            new = self.effect_id == -1
             self.effect_id = self.dev.upload_effect(self._effect(level))  # -1: new; else update in place
-            if first:
-                self.dev.write(self.backend.ecodes.EV_FF, self.effect_id, 1)  # play it
-        except OSError:
-            self._lost = True
+        except OSError as exc:
+            self._device_error(exc)
             return
+        if new:
+            self._need_play = True
+        self._errors_in_row = 0
         self.level, self._last_upload = level, now
         self.uploads += 1
 
+    def _keep_playing(self, now: float) -> None:
+        if self.effect_id == -1 or not (self._need_play or now - self._last_play >= self.cal.replay_interval):
+            return
+        try:
+            self.dev.write(self.backend.ecodes.EV_FF, self.effect_id, 1)  # play (once: its length is endless)
+        except OSError as exc:
+            self._device_error(exc)
+            return
+        self._need_play = False
+        self._last_play = now
+        self.plays += 1
+
     def command(self, torque: float, flags: int = FLAG_ENABLED) -> float:
-        """Render ``torque`` (N m, positive left), clipped to the torque limit; returns it."""
+        """Render ``torque`` (N m of rig torque, positive left) through the torque map; returns
+        the rig torque actually rendered (the limited device torque times the scale)."""
+        now = self.clock()
         if self._lost or not (flags & FLAG_ENABLED) or not math.isfinite(torque):
             torque = 0.0
-        lim = self.cal.torque_limit
-        torque = max(-lim, min(lim, float(torque)))
-        # positive torque turns the wheel left, i.e. against the axis direction
-        sign = 1 if self.cal.invert else -1
-        level = int(round(-sign * torque / self.cal.max_torque * 32767))
-        self._set_level(max(-32767, min(32767, level)), force=(torque == 0.0 and self.level != 0))
-        return torque
+        device_torque, saturated = self.torque_map.apply(float(torque))
+        if self.cal.torque_limit == 0.0:
+            device_torque, saturated = 0.0, saturated or torque != 0.0
+        dt = 0.0 if self._last_command is None else now - self._last_command
+        if self._last_command is None or dt > self.cal.pause_gap:
+            self._need_play = True  # first command after a pause: the effect may have stopped
+            dt = 0.0
+        self._last_command = now
+        if saturated:
+            self.saturations += 1
+            self.saturated_time += dt
+        self.device_torque = device_torque
+        level = self.torque_map.level(device_torque)
+        self._set_level(level, force=(level == 0 and self.level != 0))
+        self._keep_playing(now)
+        return self.torque_map.rig_torque(device_torque)
 
     def stop(self) -> None:
+        """Zero force now; the next command plays the effect again."""
         self._set_level(0, force=True)
+        self.device_torque = 0.0
+        self._need_play = True
+
+    def restore(self) -> None:
+        """Zero and erase the effect, write back the gain and autocenter (idempotent)."""
+        if not self._restore_pending:
+            return
+        self._restore_pending = False
+        _OPEN_WHEELS.discard(self)
+        e = self.backend.ecodes
+        gain, autocenter = self._restore_values
+        for action in (lambda: self._set_level(0, force=True),
+                       lambda: self.dev.erase_effect(self.effect_id) if self.effect_id != -1 else None,
+                       lambda: self.dev.write(e.EV_FF, e.FF_GAIN, gain),
+                       lambda: self.dev.write(e.EV_FF, e.FF_AUTOCENTER, autocenter)):
+            try:  # each step on its own: an unplugged wheel must not stop the others
+                action()
+            except OSError:
+                pass
+        self.effect_id = -1
 
     def close(self) -> None:
-        self.stop()
+        self.restore()
         try:
-            if self.effect_id != -1:
-                self.dev.erase_effect(self.effect_id)
             self.dev.close()
         except OSError:
             pass
 
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def statistics(self) -> dict:
+        return {"uploads": self.uploads, "plays": self.plays, "upload_errors": self.upload_errors,
+                "torque_saturations": self.saturations, "torque_saturated_time": self.saturated_time}
+
     def describe(self) -> dict:
         c = self.cal
         return {"kind": "evdev", "path": getattr(self.dev, "path", ""), "name": getattr(self.dev, "name", ""),
-                "axis": c.axis, "button": c.button, "center": self.center, "range_deg": c.range_deg,
-                "invert": c.invert, "max_torque": c.max_torque, "torque_limit": c.torque_limit,
-                "update_period": c.update_period}
+                "profile": c.profile, "axis": c.axis, "button": c.button, "center": self.center,
+                "range_deg": c.range_deg, "invert": c.invert, "max_torque": c.max_torque,
+                "torque_limit": c.torque_limit, "update_period": c.update_period,
+                "replay_length_ms": c.replay_length_ms, "replay_interval": c.replay_interval,
+                **self.torque_map.describe(), **self.statistics()}
+
+
+def has_force_feedback_wheel(dev, backend) -> bool:
+    e = backend.ecodes
+    caps = dev.capabilities()
+    return e.FF_CONSTANT in caps.get(e.EV_FF, []) and bool(caps.get(e.EV_ABS))
+
+
+def find_device(path: str | None, backend):
+    """The input device at ``path``, or the first with an absolute axis and FF_CONSTANT."""
+    paths = [path] if path else list(backend.list_devices())
+    for p in paths:
+        try:
+            dev = backend.InputDevice(p)
+        except OSError as exc:
+            if path:
+                raise InputError(f"cannot open {p} ({exc.strerror}); check the path and that you may read "
+                                 "it (the input group or a udev rule)") from None
+            continue
+        if path or has_force_feedback_wheel(dev, backend):
+            return dev
+    raise InputError("no force-feedback wheel found among /dev/input/event*; plug one in, pass --device PATH, "
+                     "or use --wheel udp / keyboard")
