@@ -20,19 +20,10 @@ def set_realtime_priority(enabled: bool) -> str:
 
 def _drive(args) -> int:
     from sharedsteer.errors import InputError
-    from sharedsteer.hil.runtime import build_realtime_run, open_wheel, wait_for_device
+    from sharedsteer.cli._wheel_options import open_wheel_from_args
+    from sharedsteer.hil.runtime import build_realtime_run, wait_for_device
 
-    if args.wheel == "keyboard" and args.ui_port is None:
-        raise InputError("--wheel keyboard steers from the browser: add --ui-port PORT and open the driver view")
-    cal = None
-    if args.wheel == "evdev":
-        from sharedsteer.hil.evdev_wheel import EvdevCalibration
-
-        cal = EvdevCalibration(range_deg=args.evdev_range_deg, max_torque=args.evdev_max_torque,
-                               torque_limit=min(args.evdev_torque_limit or args.evdev_max_torque, args.evdev_max_torque),
-                               invert=args.evdev_invert)
-    wheel = open_wheel(args.wheel, rig_port=args.rig_port, host=args.host, token=args.token, device_path=args.device,
-                       evdev_calibration=cal)
+    wheel = open_wheel_from_args(args)
     hub = None
     rr = None
     try:
@@ -77,6 +68,7 @@ def _drive(args) -> int:
 
 
 def register(sub) -> None:
+    from sharedsteer.cli._wheel_options import add_wheel_options
     from sharedsteer.schemes import SCHEME_IDS
 
     p = sub.add_parser(
@@ -87,24 +79,11 @@ def register(sub) -> None:
                     "process or an overrun storm. See docs/simulator.md.")
     p.add_argument("--scheme", required=True, choices=SCHEME_IDS, metavar="NAME",
                    help=f"control-sharing scheme: {', '.join(SCHEME_IDS)}")
-    p.add_argument("--wheel", required=True, choices=("evdev", "udp", "keyboard"),
-                   help="udp: a rig speaking the UDP rig protocol (or sharedsteer rig-emulator); evdev: a Linux "
-                        "force-feedback wheel; keyboard: arrow keys / gamepad in the browser (needs --ui-port)")
     p.add_argument("--scenario", default="ch2", help="ch2, ch3 or a scenario TOML file (default: ch2)")
     p.add_argument("--out", required=True, help="run log (.parquet)")
     p.add_argument("--duration", type=float, default=None, help="seconds (default: the scenario's)")
     p.add_argument("--seed", type=int, default=0, help="obstacle draw seed (default: 0)")
-    p.add_argument("--rig-port", type=int, default=28600, help="UDP port for --wheel udp (default: 28600)")
-    p.add_argument("--device", default=None, help="evdev device path, e.g. /dev/input/event5 (default: the first "
-                                                  "wheel with force feedback)")
-    p.add_argument("--evdev-range-deg", type=float, default=900.0, help="evdev wheel lock-to-lock rotation "
-                                                                         "in degrees (default: 900)")
-    p.add_argument("--evdev-max-torque", type=float, default=2.2, help="evdev wheel torque at full force-feedback "
-                                                                       "level, N m (default: 2.2)")
-    p.add_argument("--evdev-torque-limit", type=float, default=None, help="clip evdev torque commands, N m "
-                                                                          "(default: the max torque)")
-    p.add_argument("--evdev-invert", action="store_true", help="the evdev axis grows to the left")
-    p.add_argument("--device-timeout", type=float, default=10.0, help="seconds to wait for the rig (default: 10)")
+    add_wheel_options(p, device_timeout_default=10.0)
     p.add_argument("--ui-port", type=int, default=None, help="serve the browser UI on this port (default: none)")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1; others need --token)")
     p.add_argument("--token", default=None, help="access token, required to bind a non-loopback address")

@@ -31,7 +31,7 @@ def _survey_source(args, hub):
 
 def _session(args) -> int:
     from sharedsteer.errors import InputError
-    from sharedsteer.hil.runtime import open_wheel
+    from sharedsteer.cli._wheel_options import open_wheel_from_args
     from sharedsteer.hil.session import run_session
 
     if args.wheel == "keyboard" and args.ui_port is None:
@@ -42,14 +42,19 @@ def _session(args) -> int:
 
         server = UiServer(port=args.ui_port, host=args.host, token=args.token).start()
         print(f"driver view: {server.url('driver')}\noperator page: {server.url('operator')}", flush=True)
-    wheel = open_wheel(args.wheel, rig_port=args.rig_port, host=args.host, token=args.token, device_path=args.device)
+    try:
+        wheel = open_wheel_from_args(args)
+    except BaseException:
+        if server is not None:
+            server.stop()
+        raise
     try:
         survey = _survey_source(args, server.hub if server else None)
         res = run_session(args.study, args.out, wheel=wheel, participant=args.participant,
                           participants=args.participants, seed=args.seed, include_training=not args.no_training,
                           break_seconds=args.break_seconds, ui=server.hub if server else None,
                           wait_for_operator=args.wait_for_operator, survey=survey, duration=args.duration,
-                          storm_misses=args.storm_misses, log=(lambda m: None) if args.json else print)
+                          storm_misses=args.storm_misses, device_timeout=args.device_timeout, log=(lambda m: None) if args.json else print)
     finally:
         wheel.close()
         if server is not None:
@@ -65,6 +70,8 @@ def _session(args) -> int:
 
 
 def register(sub) -> None:
+    from sharedsteer.cli._wheel_options import add_wheel_options
+
     p = sub.add_parser(
         "session", help="run a study session with a real participant (device wheel, browser UI)",
         description="Drive one participant through a study definition in real time: anonymous IDs, training "
@@ -73,7 +80,7 @@ def register(sub) -> None:
                     "command resumes at the interrupted trial. See docs/simulator.md.")
     p.add_argument("study", metavar="STUDY_FILE", help="study definition: ch2, ch3 or a TOML file")
     p.add_argument("--out", required=True, help="study directory (the same directory resumes)")
-    p.add_argument("--wheel", required=True, choices=("evdev", "udp", "keyboard"), help="the device wheel")
+    add_wheel_options(p, device_timeout_default=30.0)
     p.add_argument("--participant", default=None, help="anonymous ID, e.g. P03 (default: the next with trials left)")
     p.add_argument("--participants", type=int, default=None, help="plan size (default: the definition's)")
     p.add_argument("--seed", type=int, default=0, help="study seed: order, groups, obstacles (default: 0)")
@@ -84,8 +91,6 @@ def register(sub) -> None:
     p.add_argument("--survey", default="terminal",
                    help="none, terminal, web (in the driver view) or a JSON file of answers (default: terminal)")
     p.add_argument("--duration", type=float, default=None, help="override every trial's duration (s), for pilots")
-    p.add_argument("--rig-port", type=int, default=28600, help="UDP port for --wheel udp (default: 28600)")
-    p.add_argument("--device", default=None, help="evdev device path (default: the first force-feedback wheel)")
     p.add_argument("--ui-port", type=int, default=None, help="serve the browser UI on this port")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1; others need --token)")
     p.add_argument("--token", default=None, help="access token, required to bind a non-loopback address")

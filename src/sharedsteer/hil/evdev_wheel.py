@@ -425,3 +425,60 @@ def find_device(path: str | None, backend):
             return dev
     raise InputError("no force-feedback wheel found among /dev/input/event*; plug one in, pass --device PATH, "
                      "or use --wheel udp / keyboard")
+
+
+def device_identity(dev) -> tuple[int, int, str]:
+    """``(vendor, product, uniq)`` of an input device (uniq: the serial, '' when none)."""
+    info = getattr(dev, "info", None)
+    return (int(getattr(info, "vendor", 0) or 0), int(getattr(info, "product", 0) or 0),
+            str(getattr(dev, "uniq", "") or ""))
+
+
+def calibration_for_device(dev, *, profile=None, stored=None, range_deg: float | None = None,
+                           peak_torque: float | None = None, torque_limit: float | None = None,
+                           torque_scale: float | str = 1.0, invert: bool = False, axis: str | None = None,
+                           button: str = "BTN_TRIGGER", rig_limit_nm: float = 66.0,
+                           sysfs_root: str = "/sys") -> EvdevCalibration:
+    """The :class:`EvdevCalibration` of ``dev`` from (in this order) the options given, the
+    driver's sysfs range, the stored calibration (``wheel calibrate``) and the profile.
+
+    The torque map follows :func:`sharedsteer.hil.wheels.torque_map_for`: the hard limit is at
+    most the profile's safe limit whatever the options say (an InputError names the option).
+    """
+    from sharedsteer.hil.wheels import torque_map_for
+
+    path = getattr(dev, "path", "")
+    sysfs_range = read_sysfs_int(path, profile.range_sysfs_attribute, sysfs_root) if profile else None
+    if range_deg is None:
+        range_deg = (sysfs_range or (stored.range_deg if stored else None)
+                     or (profile.rotation_range_deg if profile else 900.0))
+    elif profile is not None and profile.range_sysfs_attribute:
+        # the driver maps the axis onto its own range: set it, so that the two agree
+        try:
+            with open(sysfs_attribute(path, profile.range_sysfs_attribute, sysfs_root), "w", encoding="ascii") as fh:
+                fh.write(f"{int(round(range_deg))}\n")
+        except OSError as exc:
+            if sysfs_range is not None and sysfs_range != int(round(range_deg)):
+                raise InputError(f"--wheel-range-deg {range_deg:g}: cannot set the driver's range "
+                                 f"({exc.strerror}); the wheel is at {sysfs_range} degrees: write it to "
+                                 f"{sysfs_attribute(path, profile.range_sysfs_attribute, sysfs_root)} as root "
+                                 "or add a udev rule") from None
+    if peak_torque is None and stored is not None:
+        peak_torque = stored.peak_torque_nm
+    level_sign = stored.level_left_sign if stored else None
+    tmap = torque_map_for(profile, peak_torque_nm=peak_torque, torque_limit_nm=torque_limit,
+                          torque_scale=torque_scale, rig_limit_nm=rig_limit_nm, level_left_sign=level_sign)
+    axis_left_sign = stored.axis_left_sign if stored else (profile.axis_left_sign if profile else -1)
+    if invert:
+        axis_left_sign = -axis_left_sign
+    return EvdevCalibration(
+        axis=axis or (stored.axis if stored else (profile.axis if profile else "ABS_X")), button=button,
+        center=stored.center_raw if stored else None, range_deg=float(range_deg), invert=axis_left_sign > 0,
+        max_torque=tmap.peak_torque_nm, torque_limit=tmap.limit_nm, torque_scale=tmap.scale,
+        force_invert=tmap.level_left_sign < 0,
+        update_period=profile.update_period_s if profile else 0.002,
+        replay_length_ms=profile.replay_length_ms if profile else 0,
+        restore_gain=profile.default_gain if profile else 0xFFFF,
+        restore_autocenter=profile.default_autocenter if profile else 0,
+        autocenter_attribute=profile.autocenter_sysfs_attribute if profile else "",
+        profile=profile.id if profile else "")

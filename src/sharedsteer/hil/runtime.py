@@ -55,7 +55,8 @@ _DX, _DY, _DPSI, _DV, _DR, _DINT, _DCNT = range(7)
 
 RUNTIME_CHANNELS = ("motor_torque", "device_lost", "device_latency", "safe_state", "achieved_rate",
                     "deadline_misses", "period_error", "tick_lateness")
-"""Channels a real-time run adds to the log (see docs/simulator.md)."""
+"""Channels a real-time run adds to the log (see docs/simulator.md); an evdev wheel adds
+``device_torque``, ``torque_saturations`` and ``torque_saturated_time``."""
 
 
 @numba.njit(cache=False)
@@ -99,7 +100,8 @@ class DeviceWheelPlant(Component):
               "automation_setpoint_rate", "torque_kp", "torque_ki", "decoupled", "road_wheel_command",
               "road_feedback_torque", "safe_state", "ui_steer", "ui_button")
     input_defaults = {name: 0.0 for name in inputs}
-    outputs = OUT_NAMES + ("speed", "button", "motor_torque", "device_lost", "device_latency", "driver_setpoint")
+    outputs = OUT_NAMES + ("speed", "button", "motor_torque", "device_lost", "device_latency", "driver_setpoint",
+                           "device_torque", "torque_saturations", "torque_saturated_time")
 
     def __init__(self, device, vehicle_params, steering_params, config, *, initial_pose=(0.0, 0.0, 0.0),
                  control_period: float = 0.01, nominal_arm_stiffness: float = 3.8, name: str = "plant"):
@@ -165,8 +167,13 @@ class DeviceWheelPlant(Component):
         self._sent = float(self.device.command(0.0 if safe else motor, FLAG_SAFE_STATE if safe else FLAG_ENABLED))
         delta = u["road_wheel_command"] if u["decoupled"] > 0.5 else self._angle / sp.steering_ratio
         vehicle_step(self.state, delta, c.speed, dt, self._veh)
+        dev = self.device
         self._out.update(motor_torque=self._sent, automation_torque=self._sent - tau_c if self._sent else 0.0,
-                         centering_torque=tau_c, road_wheel_angle=delta)
+                         centering_torque=tau_c, road_wheel_angle=delta,
+                         # a device with a torque map (evdev) reports its own torque and saturations
+                         device_torque=getattr(dev, "device_torque", self._sent),
+                         torque_saturations=getattr(dev, "saturations", 0),
+                         torque_saturated_time=getattr(dev, "saturated_time", 0.0))
 
     def close(self, status: str) -> None:
         try:
@@ -818,6 +825,8 @@ def build_realtime_run(scenario, *, scheme: str, wheel, out=None, duration: floa
                     "driver_setpoint": "plant", "button": "plant", "safe_state": "safety",
                     "safe_reason": "safety", "achieved_rate": "rate_monitor", "deadline_misses": "rate_monitor",
                     "period_error": "rate_monitor", "tick_lateness": "rate_monitor"}
+        if hasattr(wheel, "torque_map"):  # the device's torque, scale and saturations (docs/log-format.md)
+            channels.update(device_torque="plant", torque_saturations="plant", torque_saturated_time="plant")
         if ui is not None:
             from sharedsteer.hil.server import add_ui_bridge
 
@@ -832,6 +841,10 @@ def build_realtime_run(scenario, *, scheme: str, wheel, out=None, duration: floa
             planner.close()
         raise
     comps = run.components
+    if run.recorder is not None and hasattr(wheel, "torque_map"):
+        # the scale and hard limit go into the log's metadata before its first batch is written
+        run.recorder.metadata["device"] = {"profile": wheel.cal.profile, **wheel.torque_map.describe()}
+        run.metadata["device"] = run.recorder.metadata["device"]
     # spread the 100 Hz work over the 1 ms ticks: the recorder and the display do not share a
     # tick with the agents, so no tick carries all of the slow work
     if "recorder" in comps:

@@ -124,8 +124,8 @@ def _obstacle_rows(rr, trial: dict, scenario, log_path: Path) -> list[dict]:
 def run_session(study, out_dir, *, wheel, participant: str | None = None, participants: int | None = None,
                 seed: int = 0, include_training: bool = True, break_seconds: float = 60.0, ui=None,
                 wait_for_operator: bool = False, survey: Callable[[str], dict] | None = None,
-                duration: float | None = None, storm_misses: int = 50, log: Callable[[str], None] = print
-                ) -> SessionResult:
+                duration: float | None = None, storm_misses: int = 50, log: Callable[[str], None] = print,
+                device_timeout: float = 30.0) -> SessionResult:
     """Run (or resume) one participant's session of ``study`` into ``out_dir``.
 
     Parameters
@@ -152,6 +152,8 @@ def run_session(study, out_dir, *, wheel, participant: str | None = None, partic
         None skips the survey.
     duration
         Override of every trial's duration (s), for pilots.
+    device_timeout
+        Seconds to wait for a UDP rig's first packet before each trial (``--device-timeout``).
     """
     from sharedsteer.hil.runtime import PlannerProcess, build_realtime_run, wait_for_device
     from sharedsteer.scenarios.run import _automation_kind
@@ -236,7 +238,7 @@ def run_session(study, out_dir, *, wheel, participant: str | None = None, partic
             started = _time.time()
             log(f"{t.run_id} ({t.kind}, {t.scheme}) starts")
             status(state="running", participant=participant, trial=t.run_id, message=f"{t.kind} trial {t.run_id}")
-            wait_for_device(wheel, 30.0)
+            wait_for_device(wheel, device_timeout)
             res = rr.execute()
             rr.close()
             finished = _time.time()

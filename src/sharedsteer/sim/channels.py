@@ -46,6 +46,10 @@ CHANNELS: dict[str, tuple[str, str]] = {
     "deadline_misses": ("-", "ticks so far that started more than one period late"),
     "period_error": ("s", "largest |tick interval - period| since the previous sample"),
     "tick_lateness": ("s", "largest tick lateness since the previous sample"),
+    # evdev force-feedback wheels (hil/evdev_wheel.py, the torque map of hil/wheels.py)
+    "device_torque": ("N m", "torque sent to the force-feedback wheel: motor_torque / scale, within the hard limit"),
+    "torque_saturations": ("-", "commands so far that exceeded the wheel's hard torque limit (each clipped)"),
+    "torque_saturated_time": ("s", "time so far the wheel's torque command was held at the hard limit"),
 }
 
 
