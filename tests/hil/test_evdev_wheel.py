@@ -163,7 +163,7 @@ def test_evdev_wheel_drives_a_realtime_run(tmp_path):
 
     dev = FakeDevice()
     dev.events.append(Event(ecodes.EV_ABS, ecodes.ABS_X, 30000))  # turned a little to the left
-    w = EvdevWheel(dev, backend, EvdevCalibration())
+    w = EvdevWheel(dev, backend, EvdevCalibration(torque_limit=0.1))  # the centering torque (0.5 N m) saturates
     rr = build_realtime_run("ch3", scheme="manual", wheel=w, out=tmp_path / "ev.parquet", duration=1.0,
                             storm_misses=10**6)
     res = rr.execute()
@@ -173,3 +173,13 @@ def test_evdev_wheel_drives_a_realtime_run(tmp_path):
     assert df.steering_angle.iloc[-1] == pytest.approx(2768 * math.radians(450.0) / 32767.5, rel=1e-3)
     # the motor rendered the self-centering torque against the left turn: negative levels
     assert min(u.u.level for u in dev.uploads) < 0
+    # every saturation is in the log: the count and time so far, the scale and limit in the metadata
+    from sharedsteer.sim.log import read_log
+
+    meta = read_log(tmp_path / "ev.parquet").metadata["device"]
+    assert meta["torque_limit_nm"] == 0.1 and meta["torque_scale_rig_nm_per_device_nm"] == 1.0
+    assert df.device_torque.abs().max() <= 0.1 and df.device_torque.iloc[-1] == pytest.approx(-0.1)
+    sat = df.torque_saturations.to_numpy()
+    assert sat[-1] > 0.9 * 1000 * df.time.iloc[-1] and (sat[1:] >= sat[:-1]).all() and sat[-1] <= w.saturations
+    assert df.torque_saturated_time.iloc[-1] == pytest.approx(sat[-1] * 0.001, rel=0.2)
+    assert res.timing["device"]["torque_saturations"] == w.saturations

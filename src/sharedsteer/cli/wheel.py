@@ -63,7 +63,10 @@ def _calibrate(args) -> int:
     vendor, product, _ = device_identity(dev)
     profile = get_profile(args.wheel_profile) if args.wheel_profile else match_profile(vendor, product)
     ask = getattr(args, "_ask", None) or input
-    cal = calibrate_wheel(dev, backend, profile=profile, ask=ask, peak_torque_nm=args.peak_torque,
+    import sys
+
+    say = (lambda m: print(m, file=sys.stderr)) if args.json else print  # stdout keeps only the JSON
+    cal = calibrate_wheel(dev, backend, profile=profile, ask=ask, say=say, peak_torque_nm=args.peak_torque,
                           sweep_torque_nm=args.sweep_torque, **getattr(args, "_timing", {}))
     path = save_calibration(cal, args.config_dir)
     try:

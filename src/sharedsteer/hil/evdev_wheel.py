@@ -250,7 +250,7 @@ class EvdevWheel:
             self.dev.write(e.EV_FF, e.FF_GAIN, 0xFFFF)
         except OSError:
             self._lost = True
-        self._t_prev = self.clock()
+        self._t_prev = self._last_command = self.clock()
         self._need_play = True
         self._set_level(0, force=True)
         self._keep_playing(self.clock())
