@@ -372,7 +372,7 @@ class EvdevWheel:
                        lambda: self.dev.write(e.EV_FF, e.FF_AUTOCENTER, autocenter)):
             try:  # each step on its own: an unplugged wheel must not stop the others
                 action()
-            except OSError:
+            except Exception:  # restoring runs while crashing: never raise from here
                 pass
         self.effect_id = -1
 
