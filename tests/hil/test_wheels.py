@@ -361,12 +361,16 @@ def test_torque_map_scale_limit_and_counted_saturations():
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-1e3, 1e3)), min_size=1,
                 max_size=40),
-       st.sampled_from([1.0, 3.0, "fit"]), st.sampled_from(["fanatec_csl_dd", "moza_r9", "simucube2_ultimate"]))
-def test_a_direct_drive_base_never_receives_more_than_its_safe_limit(torques, scale, pid):
+       st.sampled_from([1.0, 3.0, "fit"]), st.sampled_from(["fanatec_csl_dd", "moza_r9", "simucube2_ultimate"]),
+       st.one_of(st.none(), st.floats(0.5, 40.0)))
+def test_a_direct_drive_base_never_receives_more_than_its_safe_limit(torques, scale, pid, claimed_peak):
+    """Whatever the commands, the scale and a peak torque given on the command line (true or not):
+    the torque at the wheel stays within the safe limit at the base's real strength."""
     prof = get_profile(pid)
     clock = Clock()
     dev = KernelLikeDevice(clock)
-    cal = calibration_for_device(dev, profile=prof, torque_scale=scale, torque_limit=None, sysfs_root="/nonexistent")
+    cal = calibration_for_device(dev, profile=prof, torque_scale=scale, torque_limit=None, peak_torque=claimed_peak,
+                                 sysfs_root="/nonexistent")
     w = EvdevWheel(dev, backend_with(dev), cal, clock=clock)
     w.start()
     for t in torques:
@@ -374,7 +378,8 @@ def test_a_direct_drive_base_never_receives_more_than_its_safe_limit(torques, sc
         w.command(t)
         assert abs(w.device_torque) <= prof.safe_torque_nm
     worst = max(abs(e.u.level) for _, e in dev.uploads)
-    assert worst / LEVEL_MAX * prof.peak_torque_nm <= prof.safe_torque_nm + 1e-9
+    true_peak = max(prof.peak_torque_nm, claimed_peak or 0.0)  # the stronger of the two figures
+    assert worst / LEVEL_MAX * true_peak <= prof.safe_torque_nm + 1e-9
     with pytest.raises(InputError, match="safe limit"):
         calibration_for_device(dev, profile=prof, torque_limit=prof.safe_torque_nm * 1.01)
 

@@ -251,6 +251,11 @@ def torque_map_for(profile: WheelProfile | None, *, peak_torque_nm: float | None
     safe = profile.safe_torque_nm if profile else peak
     if profile is not None and profile.measured_peak_required:
         safe = min(safe, peak)
+    elif profile is not None:
+        # a peak given below the profile's (a base turned down in its own software, or a wrong
+        # figure) must not raise the level sent: never more than the level of the safe limit at
+        # the profile's full strength, so the wheel stays within it whichever figure is true
+        safe = min(safe, profile.safe_torque_nm / profile.peak_torque_nm * peak)
     if torque_limit_nm is None:
         limit = min(safe, peak)
     else:
