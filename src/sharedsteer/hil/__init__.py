@@ -3,5 +3,6 @@
 ``rig`` the UDP rig protocol and the simulator's end of it; ``emulator`` a motorized wheel held
 by a synthetic arm behind that protocol; ``runtime`` the wall-clock runner (device wheel plant,
 NMPC in its own process, rate monitor, safe state); ``server`` the browser UI; ``session`` studies
-with real participants; ``evdev_wheel`` Linux force-feedback wheels. See ``docs/simulator.md``.
+with real participants; ``evdev_wheel`` Linux force-feedback wheels; ``wheels`` their profiles, torque map and stored
+calibrations; ``wheel_calibration`` ``wheel list|calibrate``. See ``docs/simulator.md``.
 """
