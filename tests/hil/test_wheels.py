@@ -487,3 +487,21 @@ def test_drive_and_session_take_the_same_wheel_options_and_errors_name_existing_
         named |= set(re.findall(r"(--[a-z][a-z-]+)", Path(mod.__file__).read_text()))
     named -= {"--peak-torque", "--sweep-torque"}  # options of `wheel calibrate`, named in its messages only
     assert named <= drive and named <= session, named - (drive & session)
+
+
+def test_drive_options_open_a_profiled_wheel_and_refuse_a_limit_above_the_safe_one(tmp_path):
+    from sharedsteer.cli._wheel_options import open_wheel_from_args
+    from sharedsteer.cli.main import build_parser
+
+    dd = KernelLikeDevice(Clock(), vendor=0x0EB7, product=0x0020, path="/dev/input/event3")
+    base = ["drive", "--scheme", "manual", "--out", str(tmp_path / "r.parquet"), "--wheel", "evdev",
+            "--config-dir", str(tmp_path)]
+    w = open_wheel_from_args(build_parser().parse_args(base + ["--wheel-torque-scale", "fit"]),
+                             backend=backend_with(dd))
+    assert w.cal.profile == "fanatec_csl_dd" and w.cal.replay_length_ms == 0
+    assert w.torque_map.limit_nm == 3.0 and w.torque_map.scale == pytest.approx(66.0 / 3.0)
+    with pytest.raises(InputError, match=r"^--wheel-torque-limit 4 N m exceeds the Fanatec CSL DD"):
+        open_wheel_from_args(build_parser().parse_args(base + ["--wheel-torque-limit", "4"]), backend=backend_with(dd))
+    with pytest.raises(InputError, match="--wheel-torque-scale must be a positive number"):
+        open_wheel_from_args(build_parser().parse_args(base + ["--wheel-torque-scale", "big"]),
+                             backend=backend_with(dd))
