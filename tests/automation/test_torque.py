@@ -12,12 +12,34 @@ from sharedsteer.errors import InputError
 
 
 def test_table_2_1_conversion_to_newton_metres():
+    # Table 2.1 acts on the road-wheel angle, in volts of the 0-5 V command that spans the 24 V
+    # supply (docs/rig.md): on the wheel angle k [N m/rad] = k [V/rad] x 66 N m / 5 V / N, with
+    # the HMMWV's N = 15
     g = table_2_1_gains("active_safety")
-    assert g.proportional_gain == pytest.approx(55 * 66 / 24)
-    assert g.integral_gain == pytest.approx(100 * 66 / 24)
-    assert table_2_1_gains("automatic").proportional_gain == pytest.approx(110.0)
+    assert g.proportional_gain == pytest.approx(55 * 66 / 5 / 15)
+    assert g.integral_gain == pytest.approx(100 * 66 / 5 / 15)
+    assert table_2_1_gains("automatic").proportional_gain == pytest.approx(40 * 13.2 / 15)
+    # the ratio enters inversely: a vehicle with twice the ratio gets half the wheel stiffness
+    assert table_2_1_gains("automatic", steering_ratio=30.0).proportional_gain == pytest.approx(40 * 13.2 / 30)
     with pytest.raises(InputError, match="condition"):
         table_2_1_gains("manual")
+    with pytest.raises(InputError, match="steering_ratio"):
+        table_2_1_gains("automatic", steering_ratio=0.0)
+
+
+def test_pi_integral_held_while_the_output_is_at_the_limit():
+    # anti-windup by clamping: an error that keeps the output at the motor limit does not grow
+    # the integral, so the law leaves the limit as soon as the error falls (no overshoot from
+    # stored integral); an error that drives the output back is integrated as usual
+    law = PITorqueLaw(PIGains(proportional_gain=10.0, integral_gain=50.0, max_torque=66.0))
+    law.step(1.0, 0.0, 0.01)                       # 10 + 50 * 0.01 = 10.5 N m: not saturated
+    held = law.state.integral
+    assert held == pytest.approx(0.01)
+    for _ in range(100):
+        assert law.step(10.0, 0.0, 0.01) == 66.0     # 100 N m asked: at the limit
+    assert law.state.integral == pytest.approx(held)
+    tau = law.step(1.0, 0.0, 0.01)                 # back below the limit: integral resumes
+    assert tau == pytest.approx(10.0 + 50.0 * (held + 0.01))
 
 
 def test_pi_integral_zeroed_exactly_when_five_samples_equal():
@@ -89,7 +111,7 @@ def test_proportional_law_saturates():
 
 
 def test_torque_per_volt():
-    assert TORQUE_PER_VOLT == pytest.approx(2.75)
+    assert TORQUE_PER_VOLT == pytest.approx(66.0 / 5.0)   # 66 N m over the 0-5 V command
     assert ENCODER_COUNT_RAD == pytest.approx(math.tau / 1e4)
 
 

@@ -14,14 +14,26 @@ compiled 1 kHz loop can call ``pi_law_step.numeric``; :class:`PITorqueLaw` and
 
 Units of Table 2.1
 ------------------
-Table 2.1 gives ``k_p`` in V/rad and ``k_i`` in V/(rad s): the PI output was a voltage command to
-the motor amplifier (PWM, section 2.2.2). We convert with one static factor,
-``torque_per_volt = max_motor_torque / supply_voltage = 66 N m / 24 V = 2.75 N m/V``
-(the AmpFlow A28-150 is a 24 V motor; full PWM duty gives the full 66 N m at the wheel through the
-72:15 belt). This ignores the motor's back-EMF, which in the real rig adds viscous damping to a
-voltage command; the wheel model (``models.steering``) must provide damping, because a PI law on a
-pure inertia is not stable. So ``k_p = 40 V/rad`` becomes 110 N m/rad and ``k_i = 80 V/(rad s)``
-becomes 220 N m/(rad s).
+Table 2.1 gives ``k_p`` in V/rad and ``k_i`` in V/(rad s): the PI output was a voltage command
+"passed to the Arduino micro-controller where a PWM signal was generated and applied to the motor
+amplifier" (2.2.3). Two things the spec leaves open decide what that means on the wheel: which
+angle the gains multiply, and which voltage. ``docs/rig.md`` tabulates every reading against the
+dissertation's own statements; the one they allow is:
+
+* the angle is the **road-wheel** angle ``delta``, the MPC's "steering angle" (2.2.3 uses the
+  word for the MPC state delta as well as for the wheel angle theta), so a wheel-angle error
+  ``theta_A - theta`` is ``(theta_A - theta) / N`` in the law, ``N`` the steering ratio;
+* the volts are the **Arduino's 0-5 V PWM command**, which the bridge turns into the 24 V supply:
+  ``k = 66 N m / 5 V = 13.2 N m/V`` at rest (``models.rig``), plus the motor's back-EMF damping.
+
+So on the wheel angle, at rest, ``k_p = 40 V/rad x 13.2 N m/V / 15 = 35.2 N m/rad`` and
+``k_i = 70.4 N m/(rad s)`` for Haptic Shared Control (Autopilot, Automatic), and 48.4 N m/rad and
+88 N m/(rad s) for Active Safety. The gains here are these stall-torque equivalents in N m; the
+plant applies them through the rig (voltage saturation, 350 Hz hold, back-EMF).
+
+Anti-windup: eq. 2.3 says nothing of saturation. We assume the common clamping rule (conditional
+integration): while the law's output is at the motor limit and the error drives it further, the
+integral is held. Documented in ``docs/rig.md``; it matters only beyond 66 N m of command.
 """
 
 from __future__ import annotations
@@ -32,28 +44,40 @@ from dataclasses import dataclass
 
 from sharedsteer.errors import InputError, require_finite, require_in, require_positive
 from sharedsteer.models.backend import fabs, if_else, model_function
+from sharedsteer.models.rig import RIG
 from sharedsteer.models.steering import automation_torque, centering_torque, saturate_motor_torque
+from sharedsteer.models.vehicles import hmmwv
 from sharedsteer.params import as_kernel, param, validate
 
-SUPPLY_VOLTAGE_V = 24.0
-"""Motor supply voltage (V): AmpFlow A28-150 rated voltage (chosen, see module docstring)."""
-MAX_MOTOR_TORQUE_NM = 66.0
-"""Peak motor torque at the steering wheel (N m), section 2.2.2."""
-TORQUE_PER_VOLT = MAX_MOTOR_TORQUE_NM / SUPPLY_VOLTAGE_V
-"""Static conversion of the PI command from V to N m at the wheel (N m/V)."""
+MAX_MOTOR_TORQUE_NM = RIG.torque_limit
+"""Peak motor torque at the steering wheel (N m), section 2.2.2 (``models.rig``)."""
+TORQUE_PER_VOLT = RIG.torque_per_command_volt
+"""The rig's torque at rest per volt of controller command, 66 N m / 5 V (N m/V, ``models.rig``)."""
+CHAPTER2_STEERING_RATIO = hmmwv().steering_ratio
+"""Steering ratio of the Chapter 2 vehicle (-): converts Table 2.1's road-wheel gains."""
 ENCODER_COUNT_RAD = 2.0 * math.pi / 10_000.0
 """One count of the 10,000 count/rev steering encoder (rad), section 2.2.2."""
 
 
 @dataclass(frozen=True)
 class PIGains:
-    """Gains and reset rule of the PI law eq. 2.3 (in N m, converted from Table 2.1)."""
+    """Gains and reset rule of the PI law eq. 2.3 (N m on the wheel angle, from Table 2.1).
 
-    proportional_gain: float = param(40.0 * TORQUE_PER_VOLT, "N m/rad",
-                                     "Table 2.1 k_p = 40 V/rad x 2.75 N m/V (module docstring)",
-                                     positive=True)
-    integral_gain: float = param(80.0 * TORQUE_PER_VOLT, "N m/(rad s)",
-                                 "Table 2.1 k_i = 80 V/(rad s) x 2.75 N m/V", nonnegative=True)
+    The gains are stall-torque equivalents on the steering-wheel angle:
+    ``k [N m/rad] = k [V per rad of road-wheel angle] x 13.2 N m/V / N`` with the rig's torque
+    per command volt and the Chapter 2 steering ratio ``N = 15`` (module docstring).
+
+    Example
+    -------
+    >>> round(PIGains().proportional_gain, 3)   # 40 V/rad x 13.2 N m/V / 15
+    35.2
+    """
+
+    proportional_gain: float = param(40.0 * TORQUE_PER_VOLT / CHAPTER2_STEERING_RATIO, "N m/rad",
+                                     "Table 2.1 k_p = 40 V/rad of road-wheel angle x 13.2 N m/V / 15 "
+                                     "(module docstring, docs/rig.md)", positive=True)
+    integral_gain: float = param(80.0 * TORQUE_PER_VOLT / CHAPTER2_STEERING_RATIO, "N m/(rad s)",
+                                 "Table 2.1 k_i = 80 V/(rad s) x 13.2 N m/V / 15", nonnegative=True)
     equal_tolerance: float = param(ENCODER_COUNT_RAD, "rad",
                                    "chosen: 'equal' = within one encoder count (10,000 counts/rev, "
                                    "2.2.2), the finest difference the rig could measure",
@@ -68,9 +92,9 @@ class PIGains:
             raise InputError(f"equal_samples must be a whole number of samples, got {self.equal_samples!r}")
 
 
-def _pi_from_volts(kp_v: float, ki_v: float) -> PIGains:
-    return dataclasses.replace(PIGains(), proportional_gain=kp_v * TORQUE_PER_VOLT,
-                               integral_gain=ki_v * TORQUE_PER_VOLT)
+def _pi_from_volts(kp_v: float, ki_v: float, steering_ratio: float) -> PIGains:
+    k = TORQUE_PER_VOLT / steering_ratio
+    return dataclasses.replace(PIGains(), proportional_gain=kp_v * k, integral_gain=ki_v * k)
 
 
 TABLE_2_1_VOLTS = {
@@ -79,31 +103,35 @@ TABLE_2_1_VOLTS = {
     "autopilot": (40.0, 80.0),
     "automatic": (40.0, 80.0),
 }
-"""Table 2.1 as printed: ``{condition: (k_p in V/rad, k_i in V/(rad s))}``."""
+"""Table 2.1 as printed: ``{condition: (k_p in V/rad, k_i in V/(rad s))}`` on the road-wheel angle."""
 
 
-def table_2_1_gains(condition: str) -> PIGains:
-    """PI gains of Table 2.1 for a Chapter 2 control condition, converted to N m.
+def table_2_1_gains(condition: str, steering_ratio: float = CHAPTER2_STEERING_RATIO) -> PIGains:
+    """PI gains of Table 2.1 for a Chapter 2 control condition, in N m on the wheel angle.
 
     Parameters
     ----------
     condition
         One of ``active_safety``, ``haptic_shared_control``, ``autopilot``, ``automatic``
         (Manual Control has no automation torque).
+    steering_ratio
+        Steering-wheel to road-wheel angle ratio of the vehicle (-); Table 2.1 acts on the
+        road-wheel angle (module docstring). Default: the Chapter 2 HMMWV's.
 
     Returns
     -------
     PIGains
-        ``k_p`` and ``k_i`` times :data:`TORQUE_PER_VOLT`.
+        ``k_p`` and ``k_i`` times :data:`TORQUE_PER_VOLT` / ``steering_ratio``.
 
     Example
     -------
-    >>> round(table_2_1_gains("active_safety").proportional_gain, 2)
-    151.25
+    >>> round(table_2_1_gains("active_safety").proportional_gain, 3)   # 55 x 13.2 / 15
+    48.4
     """
     require_in("condition", condition, TABLE_2_1_VOLTS)
+    require_positive("steering_ratio", steering_ratio, "-")
     kp, ki = TABLE_2_1_VOLTS[condition]
-    return _pi_from_volts(kp, ki)
+    return _pi_from_volts(kp, ki, steering_ratio)
 
 
 @model_function
@@ -116,7 +144,8 @@ def pi_law_step(setpoint, steering_angle, integral, equal_count, dt, kp, ki, tol
     equal samples including this one. ``t_eq`` is the latest sample at which the last
     ``equal_samples`` samples were all equal; the integral restarts from zero there, so it is
     exactly zero on every sample at which the five-sample condition holds and accumulates
-    ``e dt`` (rectangle rule, the error of this sample) on every other sample. With ``k_i = 0``
+    ``e dt`` (rectangle rule, the error of this sample) on every other sample, except while the
+    output is at ``max_torque`` and the error drives it further (anti-windup by clamping). With ``k_i = 0``
     (the automation not acting) the integral is held at zero, so it starts at an engagement.
 
     Parameters
@@ -145,7 +174,13 @@ def pi_law_step(setpoint, steering_angle, integral, equal_count, dt, kp, ki, tol
     """
     error = setpoint - steering_angle
     count = if_else(fabs(error) <= tolerance, equal_count + 1.0, 0.0)
-    new_integral = if_else(count >= equal_samples, 0.0, integral + error * dt)
+    candidate = integral + error * dt
+    # anti-windup (clamping, module docstring): hold the integral while the output would be at
+    # the motor limit and the error pushes it further
+    unsaturated = kp * error + ki * candidate
+    winding_up = if_else(fabs(unsaturated) > max_torque, if_else(error * unsaturated > 0.0, 1.0, 0.0), 0.0)
+    candidate = if_else(winding_up > 0.5, integral, candidate)
+    new_integral = if_else(count >= equal_samples, 0.0, candidate)
     # no integral gain, no integral: while the automation is off (k_i = 0) the error between
     # its background setpoint and the driver's wheel must not pile up, or the first sample
     # after an engagement would carry seconds of it (the integral starts at the engagement)
@@ -171,8 +206,8 @@ class PITorqueLaw:
     Example
     -------
     >>> law = PITorqueLaw(table_2_1_gains("automatic"))
-    >>> round(law.step(0.1, 0.0, 0.001), 3)
-    11.022
+    >>> round(law.step(0.1, 0.0, 0.001), 4)   # 35.2 x 0.1 + 70.4 x 0.1 x 0.001
+    3.527
     """
 
     def __init__(self, gains: PIGains | None = None):

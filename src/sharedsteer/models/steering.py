@@ -48,10 +48,12 @@ import numpy as np
 
 from sharedsteer.errors import InputError, require_finite, require_monotonic
 from sharedsteer.models.backend import fmax, fmin, if_else, model_function
+from sharedsteer.models.rig import RIG, RigParams, friction_torque
 from sharedsteer.params import as_kernel, param, validate
 
 __all__ = [
     "SteeringParams",
+    "rig_steering_params",
     "Coupling",
     "InteractionParams",
     "TABLE_3_1",
@@ -105,8 +107,16 @@ class SteeringParams:
         positive=True)
     wheel_damping: float = param(
         0.0, "N m s/rad",
-        "chosen: 0 reproduces eq. 3.4, which has no wheel damping; with hands on, B_H damps",
+        "chosen: 0 reproduces eq. 3.4, which has no wheel damping; the simulator rig's motor adds "
+        "its back-EMF here (models.rig.RigParams.wheel_damping, 0.54 N m s/rad)",
         nonnegative=True)
+    wheel_friction: float = param(
+        0.0, "N m",
+        "chosen: 0 reproduces eq. 3.4; the rig's brush and bearing friction is "
+        "models.rig.RigParams.friction_torque (0.67 N m at the wheel)", nonnegative=True)
+    friction_velocity: float = param(
+        0.02, "rad/s", "models.rig.RigParams.friction_velocity: regularisation of the friction",
+        positive=True)
 
     def __post_init__(self):
         validate(self)
@@ -115,6 +125,37 @@ class SteeringParams:
     def inertia(self) -> float:
         """J = J_S + J_H (kg m^2), spec 3.2.5."""
         return self.wheel_inertia + self.arm_inertia
+
+
+def rig_steering_params(steering_ratio: float, rig: RigParams = RIG, **overrides) -> SteeringParams:
+    """The steering wheel of the simulator rig: eq. 3.4 plus the rig's motor (``models.rig``).
+
+    The motor's back-EMF becomes the column damping ``wheel_damping`` (plus the rig's
+    ``column_damping``), its brush and bearing drag the Coulomb ``wheel_friction``, and its
+    torque at the supply voltage the ``motor_torque_limit``: with a voltage saturating at the
+    supply, ``saturate(command) - b_emf w`` is exactly the voltage-mode motor torque (rig eq. 1).
+    One rig, so the same values in both chapters.
+
+    Parameters
+    ----------
+    steering_ratio : float
+        Steering-wheel to road-wheel angle ratio of the vehicle (-).
+    rig : RigParams
+        The rig (default :data:`~sharedsteer.models.rig.RIG`).
+    **overrides
+        Any other :class:`SteeringParams` field.
+
+    Example
+    -------
+    >>> p = rig_steering_params(15.0)
+    >>> round(p.wheel_damping, 3), round(p.wheel_friction, 3), p.motor_torque_limit
+    (0.54, 0.668, 66.0)
+    """
+    fields = dict(steering_ratio=steering_ratio, wheel_damping=rig.wheel_damping,
+                  wheel_friction=rig.friction_torque, friction_velocity=rig.friction_velocity,
+                  motor_torque_limit=rig.torque_limit)
+    fields.update(overrides)
+    return SteeringParams(**fields)
 
 
 class Coupling(enum.Enum):
@@ -334,8 +375,9 @@ def steering_step_model(angle, rate, driver_setpoint, driver_setpoint_rate, arm_
     tau_road = centering_torque(p.centering_stiffness, angle) + road_feedback_torque
     # the automation's share after the one motor saturates on automation + road feedback
     tau_a = saturate_motor_torque(motor_torque + tau_road, p.motor_torque_limit) - tau_road
-    acc = steering_acceleration(tau_a, tau_h, tau_road, p.wheel_inertia + p.arm_inertia,
-                                p.wheel_damping, rate)
+    inertia = p.wheel_inertia + p.arm_inertia
+    acc = (steering_acceleration(tau_a, tau_h, tau_road, inertia, p.wheel_damping, rate)
+           + friction_torque(rate, p.wheel_friction, p.friction_velocity) / inertia)
     new_rate = rate + dt * acc
     return angle + dt * new_rate, new_rate
 
@@ -379,6 +421,7 @@ _centering_torque_nb = centering_torque.numeric
 _saturate_nb = saturate_motor_torque.numeric
 _road_wheel_angle_nb = road_wheel_angle.numeric
 _acceleration_nb = steering_acceleration.numeric
+_friction_nb = friction_torque.numeric
 
 
 @numba.njit(cache=False)
@@ -405,7 +448,8 @@ def _simulate_kernel(time, driver_setpoint, driver_setpoint_rate, automation_set
         tau_c[i] = _centering_torque_nb(k.centering_stiffness, th)
         road = tau_c[i] + road_feedback[i]
         tau_m[i] = _saturate_nb(tau_a[i] + road, k.motor_torque_limit)
-        acc[i] = _acceleration_nb(tau_m[i] - road, tau_h[i], road, inertia, k.wheel_damping, w)
+        acc[i] = (_acceleration_nb(tau_m[i] - road, tau_h[i], road, inertia, k.wheel_damping, w)
+                  + _friction_nb(w, k.wheel_friction, k.friction_velocity) / inertia)
         delta[i] = _road_wheel_angle_nb(decoupled, th, automation_setpoint[i], k.steering_ratio)
         if i + 1 < n:
             th, w = steering_step(th, w, driver_setpoint[i], driver_setpoint_rate[i],

@@ -141,14 +141,10 @@ class Scenario:
     obstacle_schedule : ObstacleSchedule or None
     steering_input : str or None
         CSV with ``time`` and ``steering_angle`` (rad) to drive open loop instead of a driver.
-    wheel_damping : float
-        Viscous damping of the steering column (N m s/rad): motor back-EMF, amplifier and
-        friction. Default 1.0, chosen: the PI law of Table 2.1 (k_p = 110 N m/rad, k_i = 220 N m/(rad s)
-        after the V -> N m conversion) needs B > J k_i / k_p = 0.28 N m s/rad to be stable on the
-        bare wheel (Routh); B = 1 leaves its 4.4 Hz mode lightly damped (ratio 0.09 hands off,
-        more with the arm's B_H), while much more damping would make the wheel sluggish under a
-        relaxed arm (B / K_H = 0.8 s at B = 3). The AmpFlow motor's back-EMF through the 72:15
-        belt alone is of order 0.4 N m s/rad (K_t K_e / R x 4.8^2).
+    wheel_damping : float or None
+        Viscous damping of the steering column (N m s/rad). None (default): the simulator rig's,
+        the motor's back-EMF through the belt (``models.rig``, 0.54 N m s/rad), the same in
+        both chapters; a number overrides it (for a different wheel).
     automation_range : float
         Distance ahead within which the automation perceives obstacles (m); chosen equal to the
         human's 40 m (2.2.2 gives the display range only).
@@ -178,7 +174,7 @@ class Scenario:
     obstacles: tuple[ObstacleSpec, ...] = ()
     obstacle_schedule: ObstacleSchedule | None = None
     steering_input: str | None = None
-    wheel_damping: float = 1.0
+    wheel_damping: float | None = None
     automation_range: float = 40.0
     automation: str = "nmpc"
     automation_in_manual: bool = False
@@ -186,7 +182,8 @@ class Scenario:
     source: str = ""
 
     def __post_init__(self):
-        require_positive("wheel_damping", self.wheel_damping, "N m s/rad", allow_zero=True)
+        if self.wheel_damping is not None:
+            require_positive("wheel_damping", self.wheel_damping, "N m s/rad", allow_zero=True)
         for name, unit in (("speed", "m/s"), ("duration", "s"), ("visibility_distance", "m"), ("automation_range", "m"),
                            ("motor_torque_limit", "N m"), ("physics_period", "s"),
                            ("control_period", "s"), ("record_period", "s")):

@@ -2,8 +2,11 @@
 
 One compiled kernel integrates, per physics step (1 ms by default):
 
-* the automation's motor torque law (PI eq. 2.3 with its reset rule; with ``ki = 0`` it is the
-  proportional impedance eq. 3.1 of Chapter 3), evaluated on the setpoint trajectory theta_A,
+* the automation's motor torque law (PI eq. 2.3 with its reset rule and anti-windup; with
+  ``ki = 0`` it is the proportional impedance eq. 3.1 of Chapter 3), evaluated on the setpoint
+  trajectory theta_A, its command held between the rig's 350 Hz PWM cycles (``models.rig``);
+  the motor's back-EMF and friction act through the steering parameters
+  (``models.steering.rig_steering_params``),
 * the steering wheel with the driver's arm impedance, the self-centering spring and the motor
   limit (eq. 3.1-3.4, ``models.steering.steering_step``),
 * the road wheels: ``theta_S / steering_ratio`` when coupled, the automation's road-wheel command
@@ -18,13 +21,13 @@ exchanges.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
-from sharedsteer.automation.torque import pi_law_step
+from sharedsteer.automation.torque import PIGains, pi_law_step
+from sharedsteer.models.rig import RIG
 from sharedsteer.models.steering import arm_torque, centering_torque, steering_step
 from sharedsteer.models.vehicle import vehicle3dof_step as _vehicle3dof_step
 from sharedsteer.params import as_kernel
@@ -36,8 +39,8 @@ _arm = arm_torque.numeric
 _centering = centering_torque.numeric
 
 # state vector layout
-X, Y, HEADING, LATERAL_SPEED, YAW_RATE, ANGLE, RATE, INTEGRAL, EQUAL_COUNT = range(9)
-N_STATE = 9
+X, Y, HEADING, LATERAL_SPEED, YAW_RATE, ANGLE, RATE, INTEGRAL, EQUAL_COUNT, HELD, SINCE_PWM = range(11)
+N_STATE = 11
 # output vector layout (values at the end of the interval, torques of its last physics step)
 OUT_NAMES = ("x", "y", "heading", "lateral_speed", "yaw_rate", "steering_angle", "steering_rate",
              "road_wheel_angle", "automation_torque", "driver_torque", "centering_torque")
@@ -47,18 +50,25 @@ OUT_NAMES = ("x", "y", "heading", "lateral_speed", "yaw_rate", "steering_angle",
 def plant_advance(state, n_steps, dt, speed, driver_setpoint, driver_setpoint_rate, arm_stiffness,
                   arm_damping, automation_setpoint, automation_setpoint_rate, kp, ki, tolerance,
                   equal_samples, decoupled, road_wheel_command, road_feedback_torque, steering_ratio,
-                  motor_torque_limit, steer_kernel, vehicle_kernel, out):
+                  motor_torque_limit, pwm_period, steer_kernel, vehicle_kernel, out):
     """Integrate ``n_steps`` physics steps of ``dt`` in place on ``state``; fill ``out``."""
-    motor = 0.0
+    motor = state[HELD]
     delta = 0.0
     for k in range(n_steps):
         tau = k * dt
         theta_a = automation_setpoint + automation_setpoint_rate * tau
         theta_h = driver_setpoint + driver_setpoint_rate * tau
-        motor, integral, count = _pi_step(theta_a, state[ANGLE], state[INTEGRAL], state[EQUAL_COUNT], dt,
-                                          kp, ki, tolerance, equal_samples, motor_torque_limit)
+        command, integral, count = _pi_step(theta_a, state[ANGLE], state[INTEGRAL], state[EQUAL_COUNT], dt,
+                                            kp, ki, tolerance, equal_samples, motor_torque_limit)
         state[INTEGRAL] = integral
         state[EQUAL_COUNT] = count
+        # the Arduino takes a new command once per PWM cycle (350 Hz, 2.2.2) and holds it; the
+        # remainder is carried so that the long-run rate is exact on the 1 kHz grid
+        state[SINCE_PWM] += dt
+        if state[SINCE_PWM] >= pwm_period - 0.5 * dt:
+            state[SINCE_PWM] -= pwm_period
+            state[HELD] = command
+        motor = state[HELD]
         angle, rate = steering_step(state[ANGLE], state[RATE], theta_h, driver_setpoint_rate, arm_stiffness,
                                     arm_damping, motor, road_feedback_torque, steer_kernel, dt)
         if decoupled > 0.5:
@@ -89,8 +99,9 @@ class PlantConfig:
 
     speed: float
     physics_period: float = 0.001
-    pi_tolerance: float = math.radians(0.5)
-    pi_equal_samples: float = 5.0
+    pi_tolerance: float = PIGains().equal_tolerance
+    pi_equal_samples: float = float(PIGains().equal_samples)
+    pwm_period: float = RIG.pwm_period
 
 
 class VehiclePlant(Component):
@@ -136,6 +147,7 @@ class VehiclePlant(Component):
     def reset(self, rng) -> None:
         self.state[:] = 0.0
         self.state[X], self.state[Y], self.state[HEADING] = self.initial_pose
+        self.state[SINCE_PWM] = self.config.pwm_period  # the first step takes a command
         self._out[:] = 0.0
         self._out[0:3] = self.initial_pose
 
@@ -157,7 +169,7 @@ class VehiclePlant(Component):
                       u["automation_setpoint_rate"], u["torque_kp"], u["torque_ki"], c.pi_tolerance,
                       c.pi_equal_samples, u["decoupled"], u["road_wheel_command"], u["road_feedback_torque"],
                       self.steering_params.steering_ratio, self.steering_params.motor_torque_limit,
-                      self._steer, self._veh, self._out)
+                      c.pwm_period, self._steer, self._veh, self._out)
 
     def get_state(self):
         return self.state.copy(), self._out.copy()
