@@ -44,22 +44,50 @@ def test_reaction_delays_respect_the_floor_and_scale_with_expectancy():
     assert np.median(expected) == pytest.approx(p.reaction_expected, rel=0.05)
 
 
-def test_an_obstacle_ahead_is_avoided_on_the_free_side_after_the_reaction_delay():
-    # no prior expectancy, no trust: seeing the obstacle raises expectancy to one half, so the
-    # onset lies halfway between the expected and the surprise reaction time
-    p = DriverParams(reaction_sigma=1e-6, instructed_expectancy=0.0, trust_initial=0.0)
+def test_an_obstacle_ahead_is_committed_to_when_the_accumulated_urgency_reaches_one():
+    # straight approach at constant speed, the course straight at the obstacle: after the
+    # non-decision latency the evidence grows by gain * 2 deficit v^2 / d^2 per second, so it
+    # reaches 1 at 1/d* = 1/d0 + 1 / (2 gain deficit v) (d from the vehicle's front to the near edge)
+    p = DriverParams(evidence_gain=0.5, trust_initial=0.0)
     d = _driver(p)
     o = SeenObstacle(key=0, station=140.0, lateral_offset=-1.5, half_width=1.0)  # leaves room on the left
     t, s = 0.0, 100.0
-    first_bend = None
-    while t < 2.0:
+    committed = None
+    while t < 4.0 and committed is None:
         d.act(_obs(t, s, obstacles=(o,)))
-        if first_bend is None and d.state.avoiding:
-            first_bend = t
+        if d.state.avoiding:
+            committed = s
         t, s = t + 0.01, s + 0.1
     side, target = d.state.avoiding[0][:2]
     assert side == 1.0 and target > o.lateral_offset + o.half_width + 1.0
-    assert first_bend == pytest.approx(0.5 * (p.reaction_expected + p.reaction_surprise), abs=0.02)
+    deficit = o.half_width + d.half_width + p.evasion_margin - abs(0.0 - o.lateral_offset)
+    d0 = o.station - o.half_width - d.half_length - (100.0 + 10.0 * p.reaction_floor)
+    d_star = 1.0 / (1.0 / d0 + 1.0 / (2.0 * p.evidence_gain * deficit * 10.0))
+    assert o.station - o.half_width - d.half_length - committed == pytest.approx(d_star, abs=0.25)
+
+
+def test_a_course_that_already_clears_gathers_no_evidence():
+    d = _driver(DriverParams(evidence_gain=5.0))
+    o = SeenObstacle(key=0, station=140.0, lateral_offset=-3.5, half_width=1.0)  # beside the lane
+    for k in range(300):
+        d.act(_obs(k * 0.01, 100.0 + k * 0.1, obstacles=(o,)))
+    assert not d.state.avoiding
+
+
+def test_the_planned_swerve_and_return_bound_the_lateral_acceleration():
+    # a half-cosine of height h over D peaks at pi^2 h v^2 / (2 D^2): the plan's D gives exactly a
+    p = DriverParams(evasive_lateral_acceleration=3.0)
+    d = _driver(p)
+    o = SeenObstacle(key=0, station=200.0, lateral_offset=0.0, half_width=1.0)   # far: no hurry
+    plan = d._plan_evasion(_obs(0.0, 100.0), o)
+    side, target, start, _, ramp_end, leave, start_off, back = plan
+    h = abs(target - start_off)
+    assert math.pi ** 2 * h * 100.0 / (2 * (ramp_end - start) ** 2) == pytest.approx(3.0, rel=1e-9)
+    assert math.pi ** 2 * abs(target) * 100.0 / (2 * back ** 2) == pytest.approx(3.0, rel=1e-9)
+    # a near obstacle leaves less room: the swerve ends by the obstacle's near edge, sharper
+    near = SeenObstacle(key=1, station=115.0, lateral_offset=0.0, half_width=1.0)
+    plan = d._plan_evasion(_obs(0.0, 100.0), near)
+    assert plan[4] == pytest.approx(near.station - near.half_width - d.half_length - p.evasion_margin)
 
 
 def test_a_trusting_driver_yields_to_a_push_but_a_convinced_one_resists():
@@ -105,7 +133,7 @@ def test_the_monitored_course_is_an_arc_from_heading_and_yaw_rate():
 
 
 def test_monitoring_driver_intervenes_only_when_the_automation_does_not_respond():
-    p = DriverParams(reaction_sigma=1e-6, decision_ttc=2.2)
+    p = DriverParams(reaction_sigma=1e-6)
     o = SeenObstacle(key=0, station=140.0, lateral_offset=0.0, half_width=1.0)
 
     def pressed(yaw_rate):
@@ -122,7 +150,7 @@ def test_monitoring_driver_intervenes_only_when_the_automation_does_not_respond(
         return False
 
     assert pressed(0.0)        # the vehicle keeps heading at the obstacle: the driver takes over
-    assert not pressed(0.05)   # turning clear: about 3 m aside at the obstacle by the decision point
+    assert not pressed(0.05)   # turning clear: no evidence of a collision course, no press
 
 
 def _push_episode(driver, torque=8.0, seconds=1.0, wheel_rate=1.0):
@@ -136,26 +164,78 @@ def _push_episode(driver, torque=8.0, seconds=1.0, wheel_rate=1.0):
     return out
 
 
-def test_a_felt_torque_is_answered_after_the_haptic_reaction_time_by_following_or_holding():
+def test_a_felt_torque_is_followed_when_its_course_clears_what_the_driver_sees():
+    # the wheel is pushed left; an obstacle sits 30 m ahead on the lane centre. When the vehicle
+    # is already turning clear (yaw rate) the driver goes along after the haptic reaction time;
+    # heading straight at the obstacle it holds. No coin flip: the same for any trust.
+    p = DriverParams(reaction_sigma=1e-6, evidence_gain=1e-6)
+    o = SeenObstacle(key=0, station=130.0, lateral_offset=0.0, half_width=1.0)
+
+    def episode(yaw_rate, trust):
+        d = _driver(p, state=DriverState(trust=trust))
+        out = []
+        for k in range(100):
+            t = k * 0.01
+            a = d.act(_obs(t, 100.0, obstacles=(o,), steering_angle=0.5 * t, steering_rate=0.5,
+                           felt_torque=6.0, yaw_rate=yaw_rate))
+            out.append((t, a, d.state.following))
+        return out
+
+    for trust in (0.2, 0.9):
+        clear, straight = episode(0.12, trust), episode(0.0, trust)
+        start = next(t for t, a, following in clear if following)
+        assert start == pytest.approx(p.haptic_reaction, abs=0.015) and start < 0.5 * p.reaction_expected
+        assert not any(following for _, _, following in straight)
+        a_f, a_h = clear[-1][1], straight[-1][1]
+        assert a_f.arm_stiffness == pytest.approx(3.8 * p.relaxed_grip, rel=0.05)
+        assert a_f.driver_setpoint > 0.3
+
+
+def test_an_unexplained_push_is_resisted_in_proportion_to_the_departure_and_to_distrust():
+    # no obstacle in view; the course the push gives leaves the lane. A sceptic stiffens more
+    # than a trusting driver, and a small departure less than a large one
     p = DriverParams(reaction_sigma=1e-6)
-    follower = _driver(p, state=DriverState(trust=1.0))    # draws below 1: always goes along
-    holder = _driver(p, state=DriverState(trust=0.0))      # draws never below 0: always holds
-    f, h = _push_episode(follower), _push_episode(holder)
-    # the decision falls at the haptic reaction time, far sooner than a visual reaction
-    start = next(t for t, a, following in f if following)
-    assert start == pytest.approx(p.haptic_reaction, abs=0.015) and start < 0.5 * p.reaction_expected
-    assert not any(following for _, _, following in h)
-    # the follower relaxes below the unloaded grip and lets its setpoint go with the wheel; the
-    # holder stiffens and keeps its lane
-    a_f, a_h = f[-1][1], h[-1][1]
-    assert a_f.arm_stiffness == pytest.approx(3.8 * p.relaxed_grip, rel=0.05)  # residual startle decays
-    assert a_f.driver_setpoint > 0.6 and abs(a_h.driver_setpoint) < 0.2
-    assert a_h.arm_stiffness > 3.0 * a_f.arm_stiffness
+
+    def stiffness(trust, yaw_rate):
+        d = _driver(p, state=DriverState(trust=trust))
+        for k in range(80):
+            a = d.act(_obs(k * 0.01, 100.0, steering_angle=0.2, felt_torque=5.0, yaw_rate=yaw_rate))
+        return a.arm_stiffness, d.state.co_contraction
+
+    k_sceptic, c_sceptic = stiffness(0.0, 0.1)
+    k_trusting, c_trusting = stiffness(0.9, 0.1)
+    assert c_sceptic > c_trusting and k_sceptic > k_trusting
+
+
+def test_the_driver_makes_out_the_external_torque_from_its_hands_with_its_feel_of_the_wheel():
+    # a quasi-static hold (no motion) against a motor torque tau_M at wheel angle theta:
+    # -tau_H = tau_M - K_C theta, so the driver recovers tau_M; a moving free wheel (no motor)
+    # is all expected feel: nothing external
+    d = SyntheticDriver(DriverParams(), lane_offset=0.0, centerline=LINE, vehicle_half_width=1.0,
+                        road_half_width=4.0, rng=np.random.default_rng(0), wheel_feel=(1.98, 0.54, 0.67, 0.142))
+    ext = d._external_torque(_obs(0.0, 100.0, steering_angle=0.3, hand_torque=4.0 - 1.98 * 0.3), 0.01)
+    assert ext == pytest.approx(4.0)
+    d.state.last_rate = 1.0
+    free = -(1.98 * 0.3 + 0.54 * 1.0 + 0.67 * math.tanh(1.0 / 0.02))   # -tau_H of a free wheel at 1 rad/s
+    assert d._external_torque(_obs(0.0, 100.0, steering_angle=0.3, steering_rate=1.0, hand_torque=free), 0.01) \
+        == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_setpoint_is_bounded_by_what_the_vehicle_can_answer():
+    # steady state a = v^2 theta / (N (L + K v^2)): the hands go no further than max_lateral_acceleration
+    p = DriverParams(max_lateral_acceleration=4.0, reaction_sigma=1e-6)
+    d = SyntheticDriver(p, lane_offset=0.0, centerline=LINE, vehicle_half_width=1.0, road_half_width=4.0,
+                        rng=np.random.default_rng(0), steering_response=(16.0, 2.8, 0.002))
+    d.state.avoiding[0] = (1.0, 6.0, 100.0, 110.0, 100.5, 115.0, 0.0, 20.0)   # an impossible jump
+    sps = [d.act(_obs(k * 0.01, 100.0 + k * 0.1)).driver_setpoint for k in range(100)]
+    bound = 16.0 * 4.0 * (2.8 + 0.002 * 100.0) / 100.0
+    assert max(sps) == pytest.approx(bound, rel=1e-9)
 
 
 def test_a_torque_episode_ends_only_after_the_wheel_was_quiet():
     p = DriverParams(reaction_sigma=1e-6)
     d = _driver(p, state=DriverState(trust=1.0))
+    d.state.handed_over = True  # it expects the automation to steer: it follows the push
     _push_episode(d, seconds=0.5)
     assert d.state.following
     t0 = 0.5
@@ -182,8 +262,12 @@ def test_an_obstacle_beside_the_lane_does_not_draw_the_driver_towards_it():
     o = SeenObstacle(key=0, station=140.0, lateral_offset=3.0, half_width=1.0)  # in the next lane
     for k in range(200):
         d.act(_obs(k * 0.01, 100.0 + k * 0.1, obstacles=(o,)))
-    assert 0 in d.state.avoiding
+    assert not d.state.avoiding  # its course clears: no evidence, no evasion
     assert d._intended_offset(140.0) == pytest.approx(0.0)
+    # committed to it anyway (say, on the right), the passing offset never moves towards it
+    plan = d._plan_evasion(_obs(2.0, 120.0), o)
+    d.state.avoiding[0] = plan
+    assert plan[1] <= 0.0 and d._intended_offset(140.0) <= 0.0
 
 
 def test_a_sudden_large_correction_is_carried_out_at_the_hand_speed_limit():
@@ -193,7 +277,7 @@ def test_a_sudden_large_correction_is_carried_out_at_the_hand_speed_limit():
     d = _driver(p)
     for k in range(5):  # lane keeping on a straight: nothing to correct
         d.act(_obs(k * 0.01, 100.0 + k * 0.1))
-    d.state.avoiding[0] = (1.0, 2.0, 100.5, 110.0, 100.6, 115.0)  # a bend that starts right here
+    d.state.avoiding[0] = (1.0, 2.0, 100.5, 110.0, 100.6, 115.0, 0.0, 20.0)  # a bend that starts right here
     sps = [d.act(_obs(k * 0.01, 100.0 + k * 0.1)).driver_setpoint for k in range(5, 25)]
     rates = np.diff(sps) / 0.01
     assert np.max(rates) == pytest.approx(p.max_setpoint_rate, rel=1e-6)
@@ -209,7 +293,7 @@ def test_no_fight_while_the_course_already_clears_the_obstacle():
     for name, offset in (("clear", 2.5), ("in_line", 0.0)):
         d = _driver(p, state=DriverState(trust=1.0))
         d.state.seen[0] = 0.0
-        d.state.avoiding[0] = (1.0, 2.3, 90.0, 120.0, 116.0, 123.0)
+        d.state.avoiding[0] = (1.0, 2.3, 90.0, 120.0, 116.0, 123.0, 0.0, 20.0)
         for k in range(30):
             a = d.act(_obs(k * 0.01, 100.0, lateral_offset=offset, obstacles=(o,), steering_angle=0.2,
                            felt_torque=-4.0))
@@ -218,33 +302,30 @@ def test_no_fight_while_the_course_already_clears_the_obstacle():
     assert out["in_line"][0].arm_stiffness > out["clear"][0].arm_stiffness
 
 
-def test_with_the_automation_indicator_lit_the_driver_watches_before_it_steers_round():
-    # an obstacle 40 m ahead on the lane centre, the vehicle held straight: without an indicator
-    # the driver bends its path as soon as it has reacted; with "automation engaged" lit it leaves
-    # the obstacle to the automation, and only steers round (after pressing the button) once the
-    # vehicle has not moved clear by its decision time to collision
-    p = DriverParams(reaction_sigma=1e-6, decision_ttc=2.2)
+def test_with_an_acting_automation_a_trusting_driver_commits_later_and_takes_over_with_the_button():
+    # an obstacle 40 m ahead on the lane centre, the vehicle held straight: with "automation
+    # engaged" lit the evidence accumulates 1 + c trust times more slowly (complacency), and the
+    # commitment comes with a button press (the Autopilot instruction, 2.2.4.4)
+    p = DriverParams(reaction_sigma=1e-6, evidence_gain=0.3)
     o = SeenObstacle(key=0, station=140.0, lateral_offset=0.0, half_width=1.0)
 
-    def first_steer_and_press(symbol):
+    def commit_and_press(symbol):
         d = _driver(p, state=DriverState(trust=0.9))
-        steer = press = None
-        for k in range(300):
+        d.state.automation_experienced = symbol
+        commit = press = None
+        for k in range(350):
             t = k * 0.01
             a = d.act(_obs(t, 100.0 + k * 0.1, obstacles=(o,), engaged_symbol=symbol and press is None))
             if a.button and press is None:
                 press = t
-            if steer is None and abs(a.driver_setpoint) > math.radians(5.0):
-                steer = t
-        return steer, press
+            if commit is None and d.state.avoiding:
+                commit = t
+        return commit, press
 
-    steer_free, press_free = first_steer_and_press(False)
-    steer_watch, press_watch = first_steer_and_press(True)
-    assert press_free is None and steer_free < 1.5
-    ttc_at_press = (140.0 - (100.0 + press_watch * 10.0)) / 10.0
-    assert ttc_at_press < p.decision_ttc          # pressed only after the decision point
-    assert steer_watch >= press_watch - 0.011     # and no steering round before the press
-    assert steer_watch > steer_free + 0.5
+    commit_free, press_free = commit_and_press(False)
+    commit_watch, press_watch = commit_and_press(True)
+    assert press_free is None and commit_free is not None
+    assert commit_watch > commit_free and press_watch == pytest.approx(commit_watch)
 
 
 def test_the_steering_law_keeps_its_target_while_the_arm_is_held_back():
@@ -257,7 +338,7 @@ def test_the_steering_law_keeps_its_target_while_the_arm_is_held_back():
     def run(held):
         d = _driver(p, state=DriverState(trust=0.0))
         d.state.seen[0] = 0.0
-        d.state.avoiding[0] = (1.0, 2.9, 90.0, 130.0, 110.0, 133.0)
+        d.state.avoiding[0] = (1.0, 2.9, 90.0, 130.0, 110.0, 133.0, 0.0, 20.0)
         sps = []
         for k in range(60):
             wheel = 0.0 if held else d.state.setpoint
@@ -294,13 +375,3 @@ def test_a_driver_that_switched_the_automation_on_itself_goes_along_with_its_tor
         return d.state.following
 
     assert following_after_push(True) and not following_after_push(False)
-
-
-def test_an_obstacle_already_inside_the_decision_time_is_steered_round_at_once():
-    # 1.5 s away when it appears (Chapter 3's appear at 1 s): no time to watch the automation respond
-    p = DriverParams(reaction_sigma=1e-6, decision_ttc=2.2)
-    o = SeenObstacle(key=0, station=115.0, lateral_offset=0.0, half_width=0.5)
-    d = _driver(p, state=DriverState(trust=0.0))
-    for k in range(100):
-        d.act(_obs(k * 0.01, 100.0 + k * 0.1, obstacles=(o,), engaged_symbol=True))
-    assert 0 in d.state.avoiding and 0 not in d.state.monitored

@@ -84,7 +84,10 @@ class DriverParams:
     # steering
     two_point: TwoPointParams = field(default_factory=TwoPointParams)
     evasion_margin: float = param(0.8, "m", "chosen: clearance the driver aims for beyond obstacle and half its own width", nonnegative=True)
-    evasion_return_distance: float = param(25.0, "m", "chosen: distance past the obstacle over which the driver returns to its lane", positive=True)
+    evidence_gain: float = param(2.4, "s/m", "calibrated on Chapter 2 Manual Control approach distance 11.38 m (Table 2.5; benchmarks/calibrate_driver.py): rate of the evidence accumulator on the lateral acceleration a collision course requires; the driver commits to an evasion when the accumulated evidence reaches 1 (urgency-driven onset, Markkula et al. 2016 AAP 95, Markkula et al. 2018 Biol. Cybern. 112)", positive=True)
+    evasive_lateral_acceleration: float = param(4.5, "m/s^2", "calibrated on Chapter 2 Manual Control RMS lateral deviation 2.63 m (Table 2.4; benchmarks/calibrate_driver.py): the peak lateral acceleration of the swerve and of the return the driver plans; a swerve that must be sharper to clear in time is", positive=True)
+    conflict_tolerance: float = param(0.6, "m", "3.2.6: the lane-departure threshold drivers were told to mind: a course the wheel's torque leads this far out of the lane, with no reason the driver can see, is resisted fully (less by a trusting driver)", positive=True)
+    max_lateral_acceleration: float = param(9.81, "m/s^2", "chosen: about 1 g, beyond the study vehicles' grip (Magic Formula peak friction about 0.74-1.0): the driver does not steer further than its vehicle can answer, |theta_H| <= N a (L + K v^2) / v^2 from its steady-state steering response", positive=True)
     max_setpoint_rate: float = param(math.radians(500.0), "rad/s", "REFERENCES.md s.2: peak steering rate about 500 deg/s", positive=True)
     max_arm_torque: float = param(35.0, "N m", "chosen: the largest torque the driver's setpoint may demand through its arm impedance, K_H |theta_H - theta_S|: part of the 40-60 N m two-handed maximal voluntary steering torque of seated adults, used when fighting the wheel; the setpoint cannot wind up without bound against a torque", positive=True)
     # arm
@@ -95,9 +98,7 @@ class DriverParams:
     load_time: float = param(0.5, "s", "chosen: time constant with which the arm's impedance adapts to a held load torque", positive=True)
     startle_gain: float = param(0.03, "s/(N m)", "chosen: co-contraction per unit rate of unfamiliar torque onset", nonnegative=True)
     yield_time: float = param(0.25, "s", "chosen: time constant with which a yielding driver's setpoint follows the wheel", positive=True)
-    baseline_conviction: float = param(0.25, "-", "chosen: how firmly the driver holds its lane when it sees no reason to move", nonnegative=True)
-    # monitoring and buttons
-    decision_ttc: float = param(2.2, "s", "chosen: time to collision by which the driver expects the automation to have started avoiding", positive=True)
+    # buttons
     hands_off_rate: float = param(0.02, "1/s", "chosen: rate of letting go of the wheel while the automation drives and trust is high", nonnegative=True)
     regrasp_time: float = param(0.4, "s", "chosen: time to put the hands back on the wheel", positive=True)
     # trust and vigilance
@@ -106,7 +107,7 @@ class DriverParams:
     trust_loss: float = param(0.3, "-", "chosen: trust lost per hit or automation non-response", nonnegative=True)
     vigilance_time: float = param(60.0, "s", "chosen: time of incident-free automation authority that halves vigilance", positive=True)
     vigilance_effect: float = param(0.6, "-", "chosen: reaction delay grows by this fraction at zero vigilance", nonnegative=True)
-    complacency_effect: float = param(0.5, "-", "chosen: reaction delay grows by this fraction at full trust", nonnegative=True)
+    complacency_effect: float = param(0.5, "-", "chosen: reaction delay grows, and the evidence of a collision course accumulates more slowly, by this fraction at full trust while the automation acts (complacency, Parasuraman & Manzey 2010)", nonnegative=True)
     expectancy_time: float = param(20.0, "s", "chosen: time constant of obstacle expectancy (obstacles every 4-5 s keep it high)", positive=True)
     instructed_expectancy: float = param(0.5, "-", "chosen: expectancy that never decays below this: participants were told that obstacles would appear (2.2.4, 3.2.6)", nonnegative=True)
 
@@ -117,8 +118,9 @@ class DriverParams:
 def draw_participant(rng: np.random.Generator, base: DriverParams = DriverParams()) -> DriverParams:
     """Per-participant parameters: lognormal spreads around ``base`` (the random effects).
 
-    Spreads (log-sd, chosen): reaction medians 0.15, take-over 0.3, decision TTC 0.15,
-    co-contraction gain 0.2, initial trust +-0.15 (uniform), evasion margin 0.3.
+    Spreads (log-sd, chosen): reaction medians 0.15, take-over 0.3, evidence gain 0.3,
+    evasive lateral acceleration 0.2, co-contraction gain 0.2, initial trust +-0.15 (uniform),
+    evasion margin 0.3.
     """
     def ln(x, s):
         return float(x * math.exp(rng.normal(0.0, s)))
@@ -129,7 +131,8 @@ def draw_participant(rng: np.random.Generator, base: DriverParams = DriverParams
         reaction_expected=base.reaction_expected * rt,
         reaction_surprise=base.reaction_surprise * rt,
         takeover_median=ln(base.takeover_median, 0.3),
-        decision_ttc=ln(base.decision_ttc, 0.15),
+        evidence_gain=ln(base.evidence_gain, 0.3),
+        evasive_lateral_acceleration=ln(base.evasive_lateral_acceleration, 0.2),
         co_contraction_gain=max(1.2, ln(base.co_contraction_gain, 0.2)),
         trust_initial=float(np.clip(base.trust_initial + rng.uniform(-0.15, 0.15), 0.05, 0.95)),
         evasion_margin=ln(base.evasion_margin, 0.3),
@@ -159,8 +162,11 @@ class DriverObservation:
     lateral_offset: float
     steering_angle: float
     steering_rate: float
-    felt_torque: float                    # motor torque on the wheel (N m)
+    felt_torque: float                    # external torque the driver makes out at its hands (N m, + left)
     yaw_rate: float = 0.0                 # how fast the view turns (rad/s)
+    hand_torque: float | None = None      # torque the wheel exerts on the hands, -tau_H (N m); when
+    #                                       given, felt_torque is ignored and the driver makes out the
+    #                                       external torque from it with its feel of the wheel
     obstacles: Sequence[SeenObstacle] = ()
     take_over_request: bool = False
     beep: bool = False
@@ -201,22 +207,24 @@ class DriverState:
     familiarity: float = 0.0
     believes_in_control: float = 1.0
     last_felt_torque: float = 0.0
+    felt: float = 0.0                               # external torque made out this step (N m)
     held_load: float = 0.0                          # sustained torque the arms hold (N m)
-    effort: float = 0.0                             # torque the driver's own arms exert (N m)
+    evidence: dict = field(default_factory=dict)    # key -> accumulated evidence of a collision course
+    last_rate: float | None = None                  # wheel rate at the previous step (rad/s)
     arm: tuple = (3.8, 0.56)                        # last arm stiffness and damping applied
     last_time: float | None = None
     seen: dict = field(default_factory=dict)        # key -> first time seen
     pending: list = field(default_factory=list)
     avoiding: dict = field(default_factory=dict)    # key -> (side, target offset, start station)
-    monitored: set = field(default_factory=set)     # avoided obstacles left to the engaged automation
     handed_over: bool = False                       # the driver itself switched the automation on
-    suspect_automation: set = field(default_factory=set)
     button_hold: float = -1.0
     reengage_key: int = -1
     last_tor_seen: bool = False
     authority_time: float = 0.0                     # incident-free time the automation has steered
     automation_experienced: bool = False            # has felt or seen an automation act
     torque_noticed: bool = False                    # a torque onset is being reacted to
+    torque_reacted: bool = False                    # ... and the reaction time has passed
+    own_evasions: set = field(default_factory=set)  # obstacles the driver committed to avoid itself
     following: bool = False                         # going along with the torque the wheel carries
     torque_quiet_since: float | None = None         # when the wheel's torque last fell quiet
 
@@ -240,17 +248,30 @@ class SyntheticDriver:
         Decision period (s).
     state
         Carried state (trust, expectancy) from earlier trials, or None for a fresh participant.
+    steering_response
+        How the vehicle answers the wheel, ``(N, L, K)``: steering ratio (-), wheelbase (m) and
+        understeer gradient (rad per m/s^2), so that the steady lateral acceleration of a wheel
+        angle theta at speed v is ``v^2 theta / (N (L + K v^2))``; the driver bounds its setpoint
+        with it (``max_lateral_acceleration``).
+    wheel_feel
+        The passive feel of the wheel the driver trained on, ``(K_C, B, F, J_S)``: centering
+        stiffness (N m/rad), damping (N m s/rad), friction (N m) and inertia (kg m^2). The driver
+        makes out the external (automation) torque as what its hands feel beyond that.
     """
 
     def __init__(self, params: DriverParams, *, lane_offset: float, centerline, vehicle_half_width: float,
                  road_half_width: float, rng: np.random.Generator, period: float = 0.01,
-                 state: DriverState | None = None, vehicle_half_length: float = 2.4):
+                 state: DriverState | None = None, vehicle_half_length: float = 2.4,
+                 wheel_feel: tuple[float, float, float, float] = (1.98, 0.0, 0.0, 0.048),
+                 steering_response: tuple[float, float, float] = (16.0, 2.78, 0.0)):
         self.p = params
         self.lane_offset = float(lane_offset)
         self.centerline = centerline
         self.half_width = float(vehicle_half_width)
         self.half_length = float(vehicle_half_length)
         self.road_half_width = float(road_half_width)
+        self.wheel_feel = tuple(float(v) for v in wheel_feel)
+        self.steering_response = tuple(float(v) for v in steering_response)
         self.rng = rng
         self.period = period
         self.state = state if state is not None else DriverState(trust=params.trust_initial,
@@ -258,11 +279,12 @@ class SyntheticDriver:
         # a new trial: the hands are on the wheel, nothing is pending, the two-point law restarts
         s = self.state
         s.two_point, s.setpoint, s.co_contraction, s.hands_on = TwoPointState(), 0.0, 0.0, True
-        s.seen, s.pending, s.avoiding, s.suspect_automation = {}, [], {}, set()
-        s.monitored, s.handed_over = set(), False
+        s.seen, s.pending, s.avoiding, s.evidence = {}, [], {}, {}
+        s.handed_over = False
         s.last_time, s.button_hold, s.reengage_key, s.last_tor_seen = None, -1.0, -1, False
-        s.effort, s.arm = 0.0, (3.8, 0.56)
+        s.arm, s.last_rate = (3.8, 0.56), None
         s.torque_noticed, s.following, s.torque_quiet_since = False, False, None
+        s.torque_reacted, s.own_evasions = False, set()
 
     # -- perception helpers ---------------------------------------------------------------
     def _onset_delay(self) -> float:
@@ -303,8 +325,8 @@ class SyntheticDriver:
         drift = self._predicted_offset_at(obs, o.station) - o.lateral_offset
         if abs(drift) > 0.3:
             return math.copysign(1.0, drift)
-        if abs(obs.felt_torque) > 0.5:
-            return math.copysign(1.0, obs.felt_torque)
+        if abs(self.state.felt) > 0.5:
+            return math.copysign(1.0, self.state.felt)
         return 1.0 if room_left >= room_right else -1.0
 
     def _passing_offset(self, o: SeenObstacle, side: float) -> float:
@@ -313,24 +335,77 @@ class SyntheticDriver:
         target = o.lateral_offset + side * (o.half_width + self.half_width + self.p.evasion_margin)
         return max(target, self.lane_offset) if side > 0 else min(target, self.lane_offset)
 
+    def _external_torque(self, obs: DriverObservation, dt: float) -> float:
+        """The torque the driver makes out as coming from outside (the automation) (N m, + left).
+
+        Its hands feel ``-tau_H``; what the wheel it trained on needs for the motion it feels
+        (inertia, centering, damping, friction: ``wheel_feel``) is expected, the rest is external:
+        ``J ddtheta + hand_torque + K_C theta + B dtheta + F tanh(dtheta / 0.02)``. In a quasi-static
+        hold this is the motor's automation torque.
+        """
+        if obs.hand_torque is None:
+            return obs.felt_torque
+        k_c, b, f, j = self.wheel_feel
+        s = self.state
+        acc = 0.0 if s.last_rate is None else (obs.steering_rate - s.last_rate) / dt
+        s.last_rate = obs.steering_rate
+        return (j * acc + obs.hand_torque + k_c * obs.steering_angle + b * obs.steering_rate
+                + f * math.tanh(obs.steering_rate / 0.02))
+
+    def _clearance_needed(self, o: SeenObstacle) -> float:
+        """Lateral distance (m) between vehicle centre and obstacle centre that the driver wants."""
+        return o.half_width + self.half_width + self.p.evasion_margin
+
+    def _required_acceleration(self, obs: DriverObservation, o: SeenObstacle) -> float:
+        """Lateral acceleration (m/s^2) the present course needs to clear ``o`` (0 if it clears).
+
+        The course (an arc from heading and yaw rate) misses the obstacle centre by
+        ``|predicted - obstacle|``; the deficit to the wanted clearance must be covered within the
+        distance ``d`` from the vehicle's front to the obstacle's near edge, i.e. ``2 deficit v^2 / d^2``
+        (constant acceleration from the present course): the urgency of the threat.
+        """
+        miss = abs(self._predicted_offset_at(obs, o.station) - o.lateral_offset)
+        deficit = self._clearance_needed(o) - miss
+        if deficit <= 0.0:
+            return 0.0
+        d = max(o.station - o.half_width - obs.station - self.half_length, 0.5)
+        return 2.0 * deficit * obs.speed * obs.speed / (d * d)
+
+    def _plan_evasion(self, obs: DriverObservation, o: SeenObstacle) -> tuple:
+        """The evasion the driver commits to: side, passing offset and the stations of its swerve.
+
+        The swerve (a half-cosine in offset against station) and the return are planned with the
+        peak lateral acceleration ``evasive_lateral_acceleration``: a half-cosine of height ``h``
+        over ``D`` at speed ``v`` peaks at ``pi^2 h v^2 / (2 D^2)``, so ``D = pi v sqrt(h / (2 a))``;
+        a swerve that must end sooner to clear the obstacle is made sharper.
+        """
+        p = self.p
+        side = self._choose_side(obs, o)
+        target = self._passing_offset(o, side)
+        v = max(obs.speed, 0.1)
+        a = p.evasive_lateral_acceleration
+        swerve = math.pi * v * math.sqrt(abs(target - obs.lateral_offset) / (2.0 * a))
+        reach = o.station - o.half_width - self.half_length - p.evasion_margin
+        ramp_end = obs.station + min(swerve, max(reach - obs.station, 1.0))
+        leave = o.station + o.half_width + self.half_length
+        back = max(math.pi * v * math.sqrt(abs(target - self.lane_offset) / (2.0 * a)), 1.0)
+        return (side, target, obs.station, o.station, ramp_end, leave, obs.lateral_offset, back)
+
     def _intended_offset(self, station: float) -> float:
         """The driver's intended lateral offset at ``station``: its lane, bent around the obstacles
-        it has decided to avoid (a smooth ramp to the passing offset before each, and back over
-        ``evasion_return_distance`` after it; the largest bend wins where two overlap)."""
+        it has committed to avoid (the planned swerve to the passing offset, held until the rear
+        has passed, and the planned return; the largest bend wins where two overlap)."""
         best = 0.0
-        for key, (side, target, start, o_station, reach, leave) in self.state.avoiding.items():
-            if key in self.state.monitored:
-                continue
-            # full offset from ``reach`` (the vehicle's front at the obstacle's near edge) until
-            # ``leave`` (its rear past the far edge)
-            if station <= reach:
-                w = (station - start) / max(reach - start, 1e-3)
+        for side, target, start, o_station, ramp_end, leave, start_off, back in self.state.avoiding.values():
+            if station <= ramp_end:
+                w = min(max((station - start) / max(ramp_end - start, 1e-3), 0.0), 1.0)
+                off = start_off + (0.5 - 0.5 * math.cos(math.pi * w)) * (target - start_off)
             elif station <= leave:
-                w = 1.0
+                off = target
             else:
-                w = 1.0 - (station - leave) / self.p.evasion_return_distance
-            w = min(max(w, 0.0), 1.0)
-            bend = (0.5 - 0.5 * math.cos(math.pi * w)) * (target - self.lane_offset)
+                w = min((station - leave) / back, 1.0)
+                off = self.lane_offset + (0.5 + 0.5 * math.cos(math.pi * w)) * (target - self.lane_offset)
+            bend = off - self.lane_offset
             if abs(bend) > abs(best):
                 best = bend
         return self.lane_offset + best
@@ -340,12 +415,14 @@ class SyntheticDriver:
         p, s = self.p, self.state
         dt = self.period if s.last_time is None else max(obs.time - s.last_time, 1e-6)
         s.last_time = obs.time
-        automation_acting = abs(obs.felt_torque) > 0.3 or obs.engaged_symbol
+        felt = self._external_torque(obs, dt)
+        felt = s.felt = felt if s.hands_on else 0.0  # nothing to feel with the hands off the wheel
+        automation_acting = abs(felt) > 0.3 or obs.engaged_symbol
         s.automation_experienced = s.automation_experienced or automation_acting
 
         # experience: expectancy of obstacles, familiarity with torque, vigilance, trust
         s.expectancy = p.instructed_expectancy + (s.expectancy - p.instructed_expectancy) * math.exp(-dt / p.expectancy_time)
-        s.familiarity += (dt / 10.0) * ((1.0 if abs(obs.felt_torque) > 0.3 else 0.0) - s.familiarity)
+        s.familiarity += (dt / 10.0) * ((1.0 if abs(felt) > 0.3 else 0.0) - s.familiarity)
         if automation_acting and not obs.hit:
             s.authority_time += dt
         s.vigilance = 0.5 ** (s.authority_time / p.vigilance_time)
@@ -358,7 +435,9 @@ class SyntheticDriver:
             if o.key not in s.seen:
                 s.seen[o.key] = obs.time
                 s.expectancy = 1.0 - (1.0 - s.expectancy) * 0.5
-                s.pending.append(_Pending("obstacle", obs.time + self._onset_delay(), o.key))
+                # the obstacle is registered after the non-decision latency (the floor of the
+                # onset distribution); from then on evidence of a collision course accumulates
+                s.pending.append(_Pending("obstacle", obs.time + p.reaction_floor, o.key))
         visible = {o.key: o for o in obs.obstacles}
 
         # a take-over request or a beep prompts the button
@@ -374,19 +453,19 @@ class SyntheticDriver:
 
         # feel: the onset of a torque on the wheel is an event too, reacted to faster than a
         # sight; once it has faded the next onset is a new one
-        if abs(obs.felt_torque) >= p.haptic_threshold:
+        if abs(felt) >= p.haptic_threshold:
             s.torque_quiet_since = None
             if not s.torque_noticed:
                 s.torque_noticed = True
                 delay = max(p.haptic_floor, p.haptic_reaction * math.exp(self.rng.normal(0.0, p.reaction_sigma)))
                 s.pending.append(_Pending("torque", obs.time + delay))
-        elif s.torque_noticed and abs(obs.felt_torque) < 0.5 * p.haptic_threshold:
+        elif s.torque_noticed and abs(felt) < 0.5 * p.haptic_threshold:
             # the episode ends when the wheel has been quiet for a while, not when the wheel
             # momentarily catches up with the automation in the middle of its manoeuvre
             if s.torque_quiet_since is None:
                 s.torque_quiet_since = obs.time
             elif obs.time - s.torque_quiet_since >= p.haptic_quiet_time:
-                s.torque_noticed, s.following, s.torque_quiet_since = False, False, None
+                s.torque_noticed, s.torque_reacted, s.torque_quiet_since = False, False, None
                 s.pending = [e for e in s.pending if e.kind != "torque"]
 
         button = False
@@ -394,68 +473,52 @@ class SyntheticDriver:
         for ev in [e for e in s.pending if e.due <= obs.time]:
             s.pending.remove(ev)
             if ev.kind == "obstacle" and ev.key in visible:
-                o = visible[ev.key]
-                side = self._choose_side(obs, o)
-                target = self._passing_offset(o, side)
-                reach = o.station - o.half_width - self.half_length - p.evasion_margin
-                leave = o.station + o.half_width + self.half_length
-                s.avoiding[ev.key] = (side, target, obs.station, o.station, reach, leave)
-                if obs.engaged_symbol and self._time_to_reach(obs, o) > p.decision_ttc:
-                    # the indicator says the automation drives and there is time to see whether
-                    # it responds: the driver watches, and takes over with the button if it does
-                    # not; an obstacle already closer than that is acted on at once
-                    s.monitored.add(ev.key)
+                s.evidence.setdefault(ev.key, 0.0)
             elif ev.kind == "take_over" and obs.take_over_request:
                 button = True
             elif ev.kind == "torque" and s.torque_noticed:
-                # the wheel is being steered: a driver who trusts the automation goes along with
-                # it (relaxes and lets the wheel turn), one who does not holds its course
-                # (one who has just handed the wheel over with its own button press expects
-                # the automation to steer, and goes along)
-                s.following = s.handed_over or bool(self.rng.random() < s.trust)
-            elif ev.kind == "intervene":
-                if obs.engaged_symbol:
-                    button = True
-                    s.reengage_key = ev.key
-                s.hands_on = True
-                s.monitored.discard(ev.key)
-                s.handed_over = False  # taking the wheel back
-                if ev.key in visible and ev.key in s.avoiding:
-                    # taking over: the side is chosen again from where the vehicle is now
-                    o = visible[ev.key]
-                    side = self._choose_side(obs, o)
-                    if side != s.avoiding[ev.key][0]:
-                        s.avoiding[ev.key] = ((side, self._passing_offset(o, side), obs.station)
-                                              + tuple(s.avoiding[ev.key][3:]))
-        # monitoring: the automation is steering (symbol lit) but the vehicle is not moving clear
-        for key, o in visible.items():
-            if key in s.suspect_automation or not obs.engaged_symbol or key not in s.avoiding:
+                # the wheel is being steered; whether the driver goes along is decided from
+                # what it sees, every step (below)
+                s.torque_reacted = True
+        # evidence of a collision course (urgency) accumulates for each obstacle the driver has
+        # registered and not yet committed to avoid; a driver relying on an acting automation
+        # weighs it less (complacency)
+        reliance = s.trust if (automation_acting and s.automation_experienced) else 0.0
+        gain = p.evidence_gain / (1.0 + p.complacency_effect * reliance)
+        for key in list(s.evidence):
+            o = visible.get(key)
+            if o is None or key in s.avoiding or o.station < obs.station:
+                del s.evidence[key]
                 continue
-            ttc = self._time_to_reach(obs, o)
-            clear = abs(self._predicted_offset_at(obs, o.station) - o.lateral_offset) > o.half_width + self.half_width
-            if 0 < ttc < p.decision_ttc and not clear:
-                s.suspect_automation.add(key)
-                s.trust = max(0.0, s.trust - p.trust_loss)
-                s.authority_time = 0.0
-                s.pending.append(_Pending("intervene", obs.time + self._onset_delay() * 0.5, key))
+            s.evidence[key] += gain * self._required_acceleration(obs, o) * dt
+            if s.evidence[key] >= 1.0:
+                del s.evidence[key]
+                s.avoiding[key] = self._plan_evasion(obs, o)
+                s.own_evasions.add(key)
+                if automation_acting:
+                    # it had to act itself although the automation was in charge: a non-response
+                    s.trust = max(0.0, s.trust - p.trust_loss)
+                    s.authority_time = 0.0
+                if obs.engaged_symbol:
+                    # the engaged automation is not responding: take over with the button (2.2.4.4)
+                    button = True
+                    s.reengage_key = key
+                s.handed_over = False
+                s.hands_on = True
         # re-engage the automation after passing the obstacle that made the driver intervene
         if s.reengage_key >= 0 and not obs.engaged_symbol and s.reengage_key not in visible \
                 and abs(obs.lateral_offset - self.lane_offset) < 0.5:
             button, s.reengage_key, s.handed_over = True, -1, True
-        if not obs.engaged_symbol:
-            s.monitored.clear()  # nothing left to delegate to: the driver steers round itself
         # forget passed obstacles (success of an evasion the automation did alone raises trust)
         for key in list(s.avoiding):
-            leave = s.avoiding[key][5]
-            if obs.station > leave + p.evasion_return_distance:
+            if obs.station > s.avoiding[key][5] + s.avoiding[key][7]:
                 del s.avoiding[key]
-                s.monitored.discard(key)
         for key in list(s.seen):
             if key not in visible and key not in s.avoiding and obs.station > 0:
-                if automation_acting and not obs.hit and key not in s.suspect_automation:
+                if automation_acting and not obs.hit and key not in s.own_evasions:
                     s.trust = min(1.0, s.trust + p.trust_gain * (1.0 - s.believes_in_control * 0.5))
                 del s.seen[key]
-                s.suspect_automation.discard(key)
+                s.own_evasions.discard(key)
 
         # hands: may let go while the automation drives and trust is high
         if s.hands_on and obs.engaged_symbol and not s.avoiding and not visible:
@@ -477,32 +540,40 @@ class SyntheticDriver:
         farang = visual_angle(float(px[1]), float(py[1]), obs.x, obs.y, obs.heading)
         intended, _ = two_point_step(s.two_point, near, farang, dt, tp)
 
-        # conviction: firm when avoiding something it sees; when lane keeping, the baseline,
-        # lowered while the dashboard says the automation is engaged (the driver has delegated)
-        steering_round = [k for k in s.avoiding if k not in s.monitored]
+        # conflict, graded: the driver compares the course the wheel is taking (an arc from
+        # heading and yaw rate, what it sees) with the path it intends. Firm while evading an
+        # obstacle its course would not clear; going along (following) a torque whose course
+        # clears every obstacle it sees ahead; with nothing in view, resisting in proportion to
+        # how far the course leaves the path it intends, less so the more it trusts the automation
+        steering_round = list(s.avoiding)
+        ahead = [o for o in visible.values() if o.station > obs.station]
+
+        def clears(o):
+            return abs(self._predicted_offset_at(obs, o.station) - o.lateral_offset) \
+                > o.half_width + self.half_width + 0.5 * p.evasion_margin
+
+        preview = obs.station + tp.far_time * obs.speed
+        departure = abs(self._predicted_offset_at(obs, preview) - self._intended_offset(preview))
+        unexplained = (1.0 - s.trust) * min(departure / p.conflict_tolerance, 1.0)
+        s.following = s.torque_reacted and (s.handed_over or (bool(ahead) and all(clears(o) for o in ahead)))
         if steering_round:
-            # firm while its course would not clear an obstacle it is avoiding; a course that
-            # already clears it (the automation is taking the vehicle round) needs no fight
-            ahead = [visible[k] for k in steering_round if k in visible and visible[k].station > obs.station]
-            clear = bool(ahead) and all(
-                abs(self._predicted_offset_at(obs, o.station) - o.lateral_offset)
-                > o.half_width + self.half_width + 0.5 * p.evasion_margin for o in ahead)
-            conviction = 1.0 if not clear else (0.0 if s.following else p.baseline_conviction)
+            own = [o for k, o in visible.items() if k in s.avoiding and o.station > obs.station]
+            conviction = 1.0 if not (own and all(clears(o) for o in own)) else (0.0 if s.following else unexplained)
         elif s.following:
             conviction = 0.0
         else:
-            conviction = p.baseline_conviction * (0.3 if obs.engaged_symbol else 1.0)
+            conviction = unexplained
         error = intended - obs.steering_angle
-        push = min(abs(obs.felt_torque) / p.co_contraction_torque, 1.0)
+        push = min(abs(felt) / p.co_contraction_torque, 1.0)
         # yielding: a trusting driver with no reason of its own lets the wheel go where it is
         # pushed: it stops correcting its path and its setpoint follows the wheel
         yield_level = (1.0 if s.following else s.trust) * (1.0 - conviction) * push
-        opposing = -obs.felt_torque * math.copysign(1.0, error) if abs(error) > math.radians(2.0) else 0.0
+        opposing = -felt * math.copysign(1.0, error) if abs(error) > math.radians(2.0) else 0.0
         opposing = max(opposing, 0.0)
         target = (1.0 - yield_level) * min(1.0, opposing / p.co_contraction_torque)
         # startle: a sudden onset of unfamiliar torque triggers a co-contraction reflex
-        onset = abs(obs.felt_torque - s.last_felt_torque) / dt
-        s.last_felt_torque = obs.felt_torque
+        onset = abs(felt - s.last_felt_torque) / dt
+        s.last_felt_torque = felt
         target = min(1.0, target + p.startle_gain * onset * (1.0 - s.familiarity))
         if s.following and not steering_round:
             target = 0.0  # going along with the wheel: the voluntary relaxation overrides
@@ -516,6 +587,11 @@ class SyntheticDriver:
         lead = p.max_arm_torque / (k_now * (1.0 + s.co_contraction * (p.co_contraction_gain - 1.0)))
         wanted = new_sp
         new_sp = min(max(new_sp, obs.steering_angle - lead), obs.steering_angle + lead)
+        # no further than the vehicle can answer (steady-state response to the wheel)
+        n_ratio, wheelbase, k_us = self.steering_response
+        v2 = max(obs.speed, 1.0) ** 2
+        reach = n_ratio * p.max_lateral_acceleration * (wheelbase + k_us * v2) / v2
+        new_sp = min(max(new_sp, -reach), reach)
         # the hands move at most max_setpoint_rate; the steering law keeps its own target, so
         # a sudden large correction (the near-point jump of a new evasion path) is carried
         # out over the next steps instead of being clipped away. While the arm's torque bound
@@ -534,21 +610,19 @@ class SyntheticDriver:
         s.believes_in_control += (dt / 2.0) * ((1.0 if abs(error) < math.radians(10) else 0.0) - s.believes_in_control)
 
         if not s.hands_on:
-            s.arm, s.effort = (0.0, 0.0), 0.0
+            s.arm = (0.0, 0.0)
             return DriverAction(s.setpoint, 0.0, 0.0, 0.0, button)
         # Pick & Cole's load is a sustained offset torque: the arm adapts to the held load, not
         # to every vibration of the wheel
-        s.held_load += (abs(obs.felt_torque) - s.held_load) * min(dt / p.load_time, 1.0)
-        # the muscles that produce the driver's own torque stiffen the arm as a held load does
-        # (the load in Pick & Cole is the torque the arms exert); the driver knows its effort
-        own = s.arm[0] * (s.setpoint - obs.steering_angle) + s.arm[1] * (rate - obs.steering_rate)
-        s.effort += (abs(own) - s.effort) * min(dt / p.co_contraction_time, 1.0)
+        # (the external torque it holds against, as in Pick & Cole's torque-offset experiment;
+        # not its own effort, which would feed back on itself through the stiffness)
+        s.held_load += (abs(felt) - s.held_load) * min(dt / p.load_time, 1.0)
         if s.following and not steering_round:
             # yielding by relaxing the grip (3.2.4): below the unloaded impedance
             k_h, b_h = arm_impedance(0.0)
             k_h, b_h = k_h * p.relaxed_grip, b_h * p.relaxed_grip
         else:
-            k_h, b_h = arm_impedance(max(s.held_load, s.effort))
+            k_h, b_h = arm_impedance(s.held_load)
         gain = 1.0 + s.co_contraction * (p.co_contraction_gain - 1.0)
         s.arm = (k_h * gain, b_h * gain)
         return DriverAction(s.setpoint, rate, k_h * gain, b_h * gain, button)

@@ -107,10 +107,10 @@ class DriverComponent(Component):
 
     direct_feedthrough = False
     inputs = ("x", "y", "heading", "speed", "station", "lateral_offset", "steering_angle", "steering_rate",
-              "automation_torque", "human_obstacles", "take_over_request", "beep", "engaged_symbol", "hit",
+              "driver_torque", "human_obstacles", "take_over_request", "beep", "engaged_symbol", "hit",
               "yaw_rate")
     input_defaults = {"human_obstacles": (), "take_over_request": 0, "beep": 0, "engaged_symbol": 0, "hit": 0,
-                      "automation_torque": 0.0, "yaw_rate": 0.0}
+                      "driver_torque": 0.0, "yaw_rate": 0.0}
     outputs = ("driver_setpoint", "driver_setpoint_rate", "arm_stiffness", "arm_damping", "button")
 
     def __init__(self, make_driver, *, period: float = 0.01, name: str = "driver"):
@@ -137,7 +137,7 @@ class DriverComponent(Component):
         obs = DriverObservation(
             time=time, x=u["x"], y=u["y"], heading=u["heading"], speed=u["speed"], station=u["station"],
             lateral_offset=u["lateral_offset"], steering_angle=u["steering_angle"],
-            steering_rate=u["steering_rate"], felt_torque=u["automation_torque"], obstacles=seen,
+            steering_rate=u["steering_rate"], felt_torque=0.0, hand_torque=-u["driver_torque"], obstacles=seen,
             take_over_request=bool(u["take_over_request"]), beep=bool(u["beep"]),
             engaged_symbol=bool(u["engaged_symbol"]), hit=bool(u["hit"]), yaw_rate=u["yaw_rate"])
         a = self.driver.act(obs)

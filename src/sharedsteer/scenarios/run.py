@@ -20,7 +20,8 @@ import numpy as np
 from sharedsteer import __version__
 from sharedsteer.errors import InputError
 from sharedsteer.driver.two_point import TwoPointParams, TwoPointState, two_point_step, visual_angle
-from sharedsteer.models.steering import SteeringParams
+from sharedsteer.models.steering import rig_steering_params
+from sharedsteer.models.vehicle import understeer_gradient
 from sharedsteer.models.vehicles import get_vehicle
 from sharedsteer.params import values
 from sharedsteer.road.tracks import chapter2_track, chapter3_road, load_track
@@ -241,8 +242,9 @@ def build_run(scenario: Scenario | str, *, scheme: str = "manual", seed: int = 0
     road = road_of(scenario)
     cl = road.centerline
     vehicle = get_vehicle(scenario.vehicle)
-    steering = SteeringParams(steering_ratio=vehicle.steering_ratio, motor_torque_limit=scenario.motor_torque_limit,
-                              wheel_damping=scenario.wheel_damping)
+    overrides = {} if scenario.wheel_damping is None else {"wheel_damping": scenario.wheel_damping}
+    steering = rig_steering_params(vehicle.steering_ratio, motor_torque_limit=scenario.motor_torque_limit,
+                                   **overrides)
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0]))
     obstacles = scenario.resolve_obstacles(rng)
 
@@ -360,10 +362,14 @@ def build_run(scenario: Scenario | str, *, scheme: str = "manual", seed: int = 0
             return SyntheticDriver(params, lane_offset=scenario.lane_offset, centerline=cl,
                                    vehicle_half_width=0.5 * vehicle.width, vehicle_half_length=0.5 * vehicle.length,
                                    road_half_width=half_road, rng=drng,
-                                   period=period, state=driver_state)
+                                   period=period, state=driver_state,
+                                   wheel_feel=(steering.centering_stiffness, steering.wheel_damping,
+                                               steering.wheel_friction, steering.inertia),
+                                   steering_response=(vehicle.steering_ratio, vehicle.bicycle.wheelbase,
+                                                      understeer_gradient(vehicle.bicycle)))
 
         drv = b.add(DriverComponent(make_driver, period=period))
-        for port in ("x", "y", "heading", "speed", "steering_angle", "steering_rate", "automation_torque", "yaw_rate"):
+        for port in ("x", "y", "heading", "speed", "steering_angle", "steering_rate", "driver_torque", "yaw_rate"):
             b.connect(f"plant.{port}", f"driver.{port}")
         b.connect("road.station", "driver.station")
         b.connect("road.lateral_offset", "driver.lateral_offset")
