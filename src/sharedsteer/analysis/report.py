@@ -1275,7 +1275,7 @@ def _figure_html(f: _Figure) -> str:
             f'<a href="{_e(rel_svg.as_posix())}">{_e(rel_svg.name)}</a>.</figcaption></figure>')
 
 
-def _html(study, tables, models, figures, notes, csv_name, published) -> str:
+def _html(study, tables, models, figures, notes, csv_name, published, validation=None) -> str:
     from sharedsteer import __version__
 
     trials = study.summary.get("trials") or {}
@@ -1287,6 +1287,8 @@ def _html(study, tables, models, figures, notes, csv_name, published) -> str:
     toc += ['</ul></li><li><a href="#figures">Figures</a><ul>']
     toc += [f'<li><a href="#{_e(f.name)}">{_e(f.title)}</a></li>' for f in figures]
     toc += ['</ul></li><li><a href="#notes">Notes</a></li>']
+    if validation is not None:
+        toc.append(f'<li><a href="{_e(validation.name)}">Validation against the published results</a></li>')
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         f"<title>Study report: {_e(study.name)}</title><style>{_CSS}</style></head><body>",
@@ -1298,6 +1300,9 @@ def _html(study, tables, models, figures, notes, csv_name, published) -> str:
         f"<a href='{_e(csv_name)}'>{_e(csv_name)}</a>."
         + (" Columns and markers labelled <em>published (spec)</em> are the dissertation's values."
            if published else "")
+        + (f" Every published number beside the study's, calibrated or predicted, and the published directions: "
+           f"<a href='{_e(validation.name)}'>{_e(validation.name)}</a> (`sharedsteer study validate`)."
+           if validation is not None else "")
         + "</p>",
         "<h2>Contents</h2><ul>" + "".join(toc) + "</ul>",
         '<h2 id="tables">Tables</h2>', *(_table_html(t) for t in tables),
@@ -1334,6 +1339,9 @@ class ReportResult:
     models : list of ModelReport
     notes : list of str
         What was left out and why (unreadable logs, models not estimable).
+    validation : pathlib.Path or None
+        ``validation.html`` (with ``validation.json``) beside the report; None with
+        ``published=False`` or when it could not be written (a note says why).
     """
 
     html: Path
@@ -1342,6 +1350,20 @@ class ReportResult:
     tables: list
     models: list
     notes: list
+    validation: Path | None = None
+
+
+def _write_validation(study: StudyData, out_dir: Path, notes: list) -> Path | None:
+    """``validation.html`` and ``validation.json`` beside the report (``sharedsteer.studies.validate``)."""
+    from sharedsteer.studies.validate import validate_study, write_html, write_json
+
+    try:
+        validation = validate_study(study.study_dir)
+    except InputError as exc:
+        notes.append(f"validation against the published results not written: {exc}")
+        return None
+    write_json(validation, out_dir / "validation.json")
+    return write_html(validation, out_dir / "validation.html")
 
 
 def build_report(study_dir: str | Path, out: str | Path, *, published: bool = True, trajectories: bool = True,
@@ -1356,7 +1378,8 @@ def build_report(study_dir: str | Path, out: str | Path, *, published: bool = Tr
         The HTML file to write; ``figures/`` and the CSV go next to it.
     published : bool
         Show the spec's published values (``sharedsteer.studies.published``) beside the study's,
-        labelled "published (spec)".
+        labelled "published (spec)", and write ``validation.html`` and ``validation.json``
+        (``sharedsteer study validate``) beside the report, linked from it.
     trajectories : bool
         Draw the trajectory figures (Figs. 2.6, 3.8, 3.11) from the logs.
     max_traces : int
@@ -1401,8 +1424,9 @@ def build_report(study_dir: str | Path, out: str | Path, *, published: bool = Tr
         if k != 1.0:
             frame[f"{m}_{unit}"] = frame[m] * k
     frame.to_csv(csv, index=False)
-    text = _html(study, tables, models, figs, notes, csv.name, published)
+    validation = _write_validation(study, out_dir, notes) if published else None
+    text = _html(study, tables, models, figs, notes, csv.name, published, validation)
     tmp = out.with_name(out.name + ".tmp")
     tmp.write_text(text, encoding="utf-8")
     tmp.replace(out)  # a reader never sees half a report
-    return ReportResult(out, {f.name: (f.png, f.svg) for f in figs}, csv, tables, models, notes)
+    return ReportResult(out, {f.name: (f.png, f.svg) for f in figs}, csv, tables, models, notes, validation)

@@ -21,7 +21,7 @@ def _report(args) -> int:
         print_json({"html": str(res.html), "obstacles_csv": str(res.obstacles_csv),
                     "figures": {k: [str(p) for p in v] for k, v in res.figures.items()},
                     "models": [{"title": m.title, "estimable": m.estimable, "reason": m.reason} for m in res.models],
-                    "notes": res.notes})
+                    "notes": res.notes, "validation": None if res.validation is None else str(res.validation)})
         return 0
     print(f"wrote {res.html} ({len(res.figures)} figures in {Path(res.html).parent / 'figures'}, "
           f"per-obstacle metrics in {res.obstacles_csv})")
