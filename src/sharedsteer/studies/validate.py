@@ -76,7 +76,8 @@ def wilson_interval(hits: int, n: int, z: float = _Z) -> tuple[float, float]:
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z / denom * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # the ends are exact at 0 and n hits (centre - half would leave a rounding residue of 1e-17)
+    return (0.0 if hits == 0 else max(0.0, centre - half)), (1.0 if hits == n else min(1.0, centre + half))
 
 
 def t_interval(values) -> tuple[float, float, float]:
@@ -185,12 +186,12 @@ def virtual_estimate(obstacles, metric: str, condition: Condition) -> Estimate:
     if len(complete) >= 2:
         mean, low, high = t_interval(complete["mean"])
         return Estimate(mean, low, high, "t over participants", len(complete), n_obstacles)
-    if len(complete) == 1 and len(condition.cells) == 1 and n_obstacles >= 2:
+    if n_participants == 1 and len(condition.cells) == 1 and n_obstacles >= 2:  # a baseline run alone
         mean, low, high = t_interval(frame["value"])
         return Estimate(mean, low, high, "t over obstacles (one participant)", 1, n_obstacles)
     if len(complete) == 1:
         return Estimate(float(complete["mean"].iloc[0]), None, None, "none", 1, n_obstacles,
-                        reason="one participant: no interval")
+                        reason=f"only one of {n_participants} participants has a value: no interval")
     return _none(f"no participant has a {metric} in every cell of {condition.label()}", n_participants)
 
 
