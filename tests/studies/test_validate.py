@@ -260,7 +260,8 @@ def test_bad_inputs_are_one_line_errors(tmp_path, capsys):
 def test_the_study_report_writes_and_links_the_validation(tmp_path, monkeypatch):
     from sharedsteer.analysis import report
 
-    monkeypatch.setattr(report, "analyse_study", lambda study: [])  # the models are tested in tests/analysis
+    monkeypatch.setattr(report, "analyse_study", lambda study: [])  # models and figures: tests/analysis
+    monkeypatch.setattr(report, "_ch3_figures", lambda *args: [])
 
     rows = []  # a small Chapter 3 study: 2 participants per scheme, 2 obstacles each
     for scheme in CH3_SCHEMES:
