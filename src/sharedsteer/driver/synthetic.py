@@ -10,30 +10,28 @@ internals.
 What it does (:class:`DriverAction`): a steering setpoint theta_H (rad) applied through its arm
 impedance (K_H, B_H; eq. 3.2), a grip level (hands on or off), and button presses.
 
-Mechanisms, each with its own state and parameters (:class:`DriverParams`):
+Mechanisms, each with its own state and parameters (:class:`DriverParams`, ``docs/driver.md``):
 
 * **Steering control**: the two-point law (``driver.two_point``) on an intended path: the lane
-  centre, or an evasion path around an obstacle the driver has decided to avoid (side chosen from
-  the free road space and from the direction it is already moving or being pushed).
-* **Reaction**: a perceived event (an obstacle appearing, a take-over request, the automation not
-  responding) is acted on after an onset delay drawn from a lognormal distribution with a
-  physiological floor; the median moves from the *expected* to the *surprise* value as the
-  driver's expectancy falls (expectancy grows with recently encountered obstacles), and grows as
-  vigilance falls (REFERENCES.md s.2: 0.70-0.75 s expected, about 1.25-1.5 s surprise, floor 0.3 s).
-* **Neuromuscular arm**: relaxed impedance from the load-dependent fit through Table 3.1
-  (``models.arm``), raised by co-contraction when the driver opposes the torque it feels
-  (stronger when it is convinced, e.g. evading an obstacle it sees, and when it trusts the
-  automation less), and by a startle reflex to sudden unfamiliar torque; relaxed otherwise.
-  When it yields (trusting, not convinced, pushed), its setpoint follows the wheel.
-* **Monitoring**: with the automation engaged and an obstacle in view, if the vehicle has not
-  started to move clear by the driver's decision time-to-collision, the driver concludes the
-  automation is not responding and intervenes (presses the button if there is an engaged symbol
-  to turn off, and steers).
-* **Trust, vigilance, familiarity, mode belief**: trust rises with incident-free automation
-  authority and successful automation evasions and falls with hits and non-responses; vigilance
-  falls with time under automation authority without incident; familiarity is the recent
-  fraction of time the wheel carried automation torque; the driver believes it is in control
-  when the wheel responds to its effort (torque felt plus the wheel moving as it steers).
+  centre, or a planned evasion round an obstacle the driver has committed to avoid (side chosen
+  from the free road space and from the direction it is already moving or being pushed), with
+  the swerve and the return planned at a peak lateral acceleration, and the setpoint bounded by
+  what the vehicle can answer.
+* **Evasion onset by urgency**: an evidence accumulator per obstacle (Markkula et al.) integrates
+  the lateral acceleration the present course needs to clear it; the driver commits at 1. A
+  driver relying on an acting automation weighs the evidence less (complacency). Committing with
+  the automation indicator lit presses the button (taking over).
+* **Feel**: the external torque is made out from the torque at the hands with the driver's feel
+  of the wheel; its onset is reacted to after a haptic delay.
+* **Conflict, graded**: the course the wheel takes is compared with the path intended: the
+  driver goes along when it clears every obstacle in view, holds firm while evading one it would
+  not clear, and otherwise resists in proportion to the departure and its distrust.
+* **Neuromuscular arm**: the load-dependent impedance fit through Table 3.1 (``models.arm``) on
+  the external torque held, co-contraction against opposing torque, a startle reflex to sudden
+  unfamiliar torque, relaxed grip when going along.
+* **Trust, vigilance, familiarity, expectancy**: trust rises with automation evasions the driver
+  did not have to make itself and falls with hits and take-overs; vigilance falls with time under
+  automation authority without incident.
 
 Parameters marked "chosen" in :class:`DriverParams` are modelling choices, documented in
 ``docs/driver.md``; per-participant values are drawn by :func:`draw_participant`.
