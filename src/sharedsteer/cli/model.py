@@ -73,9 +73,101 @@ def _tire_params(args):
     return p, _describe(p, sources, overrides)
 
 
+def _grid(option: str, text: str, unit: str) -> list[float]:
+    """A value, a comma list ``a,b,c`` or a range ``START:STOP:COUNT`` (ends included)."""
+    import numpy as np
+
+    t = str(text).strip()
+    bad = InputError(f"{option} takes a number in {unit}, a list a,b,c or a range START:STOP:COUNT, got {t!r}")
+    if ":" in t:
+        parts = t.split(":")
+        if len(parts) != 3:
+            raise bad
+        count = parts[2].strip()
+        if not count.isdigit() or not 1 <= int(count) <= 100000:
+            raise InputError(f"{option} {t!r}: COUNT must be a whole number from 1 to 100000, got {count!r}")
+        try:
+            start, stop = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise bad from None
+        values = [float(v) for v in np.linspace(start, stop, int(count))]
+    else:
+        try:
+            values = [float(v) for v in t.split(",")]
+        except ValueError:
+            raise bad from None
+    require_finite(option, values)
+    return values
+
+
+def _scalar(option: str, text: str, unit: str) -> float:
+    values = _grid(option, text, unit)
+    if len(values) != 1:
+        raise InputError(f"{option} takes one value with --model, got {len(values)} ({text!r}); "
+                         "a grid needs --tir")
+    return values[0]
+
+
+def _tire_tir(args) -> int:
+    from sharedsteer.models.tires_mf import mf_slip_grid
+    from sharedsteer.params import describe
+    from sharedsteer.rackforce.tir import read_tir, shipped_tire_path, shipped_tires, tir_fittyp, tir_to_params_info
+    from pathlib import Path
+
+    for opt, val in (("--model", args.model), ("--vehicle", args.vehicle), ("--mu", args.mu), ("--set", args.set)):
+        if val is not None:
+            raise InputError(f"{opt} does not apply with --tir (the file gives every tire parameter); "
+                             f"drop {opt}, or drop --tir to use --model")
+    path = Path(args.tir)
+    if not path.exists() and args.tir in shipped_tires():
+        path = shipped_tire_path(args.tir)
+    tir = read_tir(path)
+    p, defaulted = tir_to_params_info(tir)
+    fittyp = tir_fittyp(tir)
+    alpha = _grid("--alpha", args.alpha if args.alpha is not None else "-0.3:0.3:13", "rad")
+    if not all(abs(a) < math.pi / 2 for a in alpha):
+        raise InputError(f"--alpha must be slip angles in radians with |alpha| < pi/2, got {args.alpha}")
+    fz = _grid("--fz", args.fz if args.fz is not None else repr(p.fnomin), "N")
+    for f in fz:
+        require_positive("--fz", f, "N", allow_zero=True)
+    gamma = _grid("--inclination", args.inclination, "rad")
+    if not all(abs(g) < math.pi / 2 for g in gamma):
+        raise InputError(f"--inclination must be angles in radians with |gamma| < pi/2, got {args.inclination}")
+    out = mf_slip_grid(p, alpha, fz, gamma)
+    version = {6.0: "5.2", 21.0: "5.2", 61.0: "6.1", 62.0: "6.2"}[fittyp]
+    result = {"model": "magic_formula_tir", "tir": str(path), "mf_version": version, "fittyp": fittyp,
+              "grid_order": "fz, inclination, alpha (alpha fastest)",
+              **{k: v for k, v in out.items()},
+              "units": {"alpha": "rad", "fz": "N", "inclination": "rad", "fy": "N", "mz": "N m",
+                        "trail": "m", "residual_torque": "N m"},
+              "defaulted_keys": defaulted, "params": describe(p)}
+    if args.json:
+        print_json(result)
+        return 0
+    print(f"# {path} (MF {version}, FITTYP {fittyp:g}); pure side slip, ISO signs")
+    print(f"{'alpha_rad':>11s} {'fz_N':>10s} {'gamma_rad':>10s} {'fy_N':>12s} {'mz_Nm':>11s} "
+          f"{'trail_m':>10s} {'mzr_Nm':>10s}")
+    for row in zip(*(out[k] for k in ("alpha", "fz", "inclination", "fy", "mz", "trail", "residual_torque"))):
+        print(f"{row[0]:11.5g} {row[1]:10.6g} {row[2]:10.4g} {row[3]:12.6g} {row[4]:11.6g} {row[5]:10.4g} "
+              f"{row[6]:10.4g}")
+    return 0
+
+
 def _tire(args) -> int:
     from sharedsteer.models import tires
 
+    if args.tir is not None:
+        return _tire_tir(args)
+    if args.model is None:
+        raise InputError("model tire needs --model linear|brush|magic, or --tir FILE for a Magic Formula "
+                         ".tir file")
+    for opt, val in (("--fz", args.fz), ("--alpha", args.alpha)):
+        if val is None:
+            raise InputError(f"model tire --model {args.model} needs {opt}")
+    if args.inclination != "0":
+        raise InputError("--inclination needs --tir (the --model tires have no inclination)")
+    args.alpha = _scalar("--alpha", args.alpha, "rad")
+    args.fz = _scalar("--fz", args.fz, "N")
     require_finite("--alpha", args.alpha)
     if not abs(args.alpha) < math.pi / 2:
         raise InputError(f"--alpha must be a slip angle in radians with |alpha| < pi/2, got {args.alpha}")
@@ -144,13 +236,23 @@ def register(sub) -> None:
         "the HMMWV axle Magic Formula (pass an axle load, about 13680 N front). With --vehicle, "
         "the vehicle's lumped axle tire (pass the axle load).",
 )
-    t.add_argument("--model", required=True, choices=_TIRE_MODELS,
+    t.add_argument("--model", default=None, choices=_TIRE_MODELS,
                    help="linear (LT, eq. 4.6-4.8), brush (BT, eq. 4.9-4.11) or magic "
-                   "(pure-slip Magic Formula with a brush-type trail)")
-    t.add_argument("--fz", required=True, type=float, metavar="NEWTONS",
-                   help="normal load in N (>= 0)")
-    t.add_argument("--alpha", required=True, type=float, metavar="RADIANS",
-                   help="slip angle in rad (|alpha| < pi/2; 0.0873 rad = 5 deg)")
+                   "(pure-slip Magic Formula with a brush-type trail); or give --tir")
+    t.add_argument("--tir", default=None, metavar="FILE",
+                   help="a Magic Formula 6.1/6.2 or 5.2 (PAC2002) .tir file, or a shipped tire name "
+                   "(tvd_205_60R15): the wheel-level MF of that file over the --alpha x --fz x "
+                   "--inclination grid (docs/models.md)")
+    t.add_argument("--fz", default=None, metavar="NEWTONS",
+                   help="normal load in N (>= 0); with --tir also a list a,b,c or START:STOP:COUNT "
+                   "(default FNOMIN of the file)")
+    t.add_argument("--alpha", default=None, metavar="RADIANS",
+                   help="slip angle in rad (|alpha| < pi/2; 0.0873 rad = 5 deg); with --tir also a "
+                   "list or START:STOP:COUNT, written --alpha=-0.3:0.3:13 when it starts with a minus "
+                   "(the default)")
+    t.add_argument("--inclination", default="0", metavar="RADIANS",
+                   help="with --tir: wheel inclination (camber) gamma in rad, a value, list or range "
+                   "(default 0)")
     t.add_argument("--mu", type=float, default=None, metavar="MU",
                    help="friction coefficient (-) for linear and brush (default 1, spec 4.3); for "
                    "magic the peak-friction scale LMUY (1 = the tire as fitted)")

@@ -1,4 +1,4 @@
-"""Magic Formula 6.x pure side slip of one tire from a .tir parameter set (spec eq. 4.13-4.16).
+"""Magic Formula 6.1/6.2 and 5.2 pure side slip of one tire from a .tir parameter set (spec eq. 4.13-4.16).
 
 This is the wheel-level Magic Formula of the MF-Tyre 6.1/6.2 property files (TYDEX/MF-Tool
 ``.tir``): lateral force ``F_y0``, pneumatic trail ``t``, residual torque ``M_zr`` and aligning
@@ -10,6 +10,16 @@ Equations follow Pacejka, *Tyre and Vehicle Dynamics*, 3rd ed. (Butterworth-Hein
 sec. 4.3.2 (MF 6.1 additions included), in the notation of the .tir keys. Signs follow
 ``docs/conventions.md``: with the ISO slip angle ``alpha`` a positive slip gives a negative
 lateral force (``PKY1 < 0`` in the file) and a negative (self-aligning) moment.
+
+MF 5.2 / PAC2002 files (``FITTYP`` 6 or 21, or ``PROPERTY_FILE_FORMAT = 'PAC2002'``) use the same
+functions with ``fittyp < 50``: the equations of Pacejka, *Tyre and Vehicle Dynamics*, 2nd ed.
+(2006), sec. 4.3.2, which differ from 6.1 in pure side slip only through the keys 5.2 lacks (fixed
+to the values of :data:`MF52_FIXED` by the reader) and through the inclination: ``gamma_y = gamma
+LGAY`` and ``gamma_z = gamma LGAZ`` instead of ``sin(gamma)``, ``S_Hy`` shifted by ``PHY3 gamma_y``
+instead of the camber stiffness, the camber part of ``S_Vy`` scaled by ``LVY`` instead of ``LKYC``,
+``QDZ3 gamma_z`` instead of ``QDZ3 |gamma*|`` in the peak trail, and the trail multiplied by
+``F_y0`` at the actual inclination rather than at zero. At zero inclination the two versions
+coincide once the fixed keys are set.
 
 Spec cross-references and discrepancies (see ``docs/rack-force.md``):
 
@@ -29,7 +39,9 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from sharedsteer.models.backend import atan, cos, fabs, fmax, fmin, model_function, pi, sign, sin, sqrt, tan
+from sharedsteer.models.backend import (
+    atan, cos, fabs, fmax, fmin, if_else, model_function, pi, sign, sin, sqrt, tan,
+)
 from sharedsteer.params import param, validate
 
 _TVD = "Pacejka, Tyre and Vehicle Dynamics, 3rd ed. (2012), Appendix 3, Table A3.1 (205/60R15 91V)"
@@ -42,6 +54,7 @@ MF_FIELDS: tuple[tuple[str, str, str, float, str, str], ...] = (
     ("fnomin", "VERTICAL", "FNOMIN", 4000.0, "N", "nominal wheel load F_z0"),
     ("unloaded_radius", "DIMENSION", "UNLOADED_RADIUS", 0.3135, "m", "free tire radius R0"),
     ("width", "DIMENSION", "WIDTH", 0.205, "m", "nominal section width"),
+    ("fittyp", "MODEL", "FITTYP", 61.0, "-", "Magic Formula version: 61/62 (MF 6.1/6.2) or 6/21 (MF 5.2, PAC2002)"),
     ("longvl", "MODEL", "LONGVL", 16.7, "m/s", "reference speed V0"),
     ("inflpres", "OPERATING_CONDITIONS", "INFLPRES", 220000.0, "Pa", "inflation pressure"),
     ("nompres", "OPERATING_CONDITIONS", "NOMPRES", 220000.0, "Pa", "nominal inflation pressure"),
@@ -68,6 +81,8 @@ MF_FIELDS: tuple[tuple[str, str, str, float, str, str], ...] = (
     ("ltr", "SCALING_COEFFICIENTS", "LTR", 1.0, "-", "scale of peak pneumatic trail"),
     ("lres", "SCALING_COEFFICIENTS", "LRES", 1.0, "-", "scale of residual torque offset"),
     ("lkyc", "SCALING_COEFFICIENTS", "LKYC", 1.0, "-", "scale of camber force stiffness"),
+    ("lgay", "SCALING_COEFFICIENTS", "LGAY", 1.0, "-", "scale of inclination for Fy (MF 5.2 only)"),
+    ("lgaz", "SCALING_COEFFICIENTS", "LGAZ", 1.0, "-", "scale of inclination for Mz (MF 5.2 only)"),
     ("lkzc", "SCALING_COEFFICIENTS", "LKZC", 1.0, "-", "scale of camber torque stiffness"),
     ("pcy1", "LATERAL_COEFFICIENTS", "PCY1", 1.338, "-", "shape factor C_y"),
     ("pdy1", "LATERAL_COEFFICIENTS", "PDY1", 0.8785, "-", "lateral friction mu_y"),
@@ -87,6 +102,7 @@ MF_FIELDS: tuple[tuple[str, str, str, float, str, str], ...] = (
     ("pky7", "LATERAL_COEFFICIENTS", "PKY7", -0.23303, "-", "load dependency of camber stiffness"),
     ("phy1", "LATERAL_COEFFICIENTS", "PHY1", -0.001806, "-", "horizontal shift S_Hy at F_z0"),
     ("phy2", "LATERAL_COEFFICIENTS", "PHY2", 0.00352, "-", "S_Hy variation with load"),
+    ("phy3", "LATERAL_COEFFICIENTS", "PHY3", 0.0, "-", "S_Hy variation with inclination (MF 5.2 only)"),
     ("pvy1", "LATERAL_COEFFICIENTS", "PVY1", -0.00661, "-", "vertical shift S_Vy / F_z at F_z0"),
     ("pvy2", "LATERAL_COEFFICIENTS", "PVY2", 0.03592, "-", "S_Vy / F_z variation with load"),
     ("pvy3", "LATERAL_COEFFICIENTS", "PVY3", -0.162, "-", "S_Vy / F_z variation with inclination"),
@@ -133,17 +149,34 @@ MF_OPTIONAL_KEYS = frozenset(k for _, s, k, _, _, _ in MF_FIELDS if s == "SCALIN
     "PFZ1", "Q_FZ3", "PDY3", "PEY5", "PKY5", "PPY1", "PPY2", "PPY3", "PPY4", "PPY5", "QBZ3",
     "QBZ10", "QDZ4", "QDZ10", "QDZ11", "QEZ3", "PPZ1", "PPZ2", "INFLPRES", "NOMPRES", "LONGVL",
     "ELLIPS_SHIFT", "ELLIPS_LENGTH", "ELLIPS_HEIGHT", "ELLIPS_ORDER", "ELLIPS_NWIDTH",
-    "Q_RB1", "Q_RB2",
+    "Q_RB1", "Q_RB2", "FITTYP", "PHY3",
 }
+
+#: Keys of the MF 6.1 lateral and aligning model that an MF 5.2 / PAC2002 file does not have, with
+#: the value that makes the 6.1 equations of this module the 5.2 ones (TVD 2nd ed., sec. 4.3.2:
+#: ``K_ya`` has ``sin(2 atan(...))``, no camber stiffness ``K_yg0``, no pressure terms).
+MF52_FIXED = {"PKY4": 2.0, "PKY5": 0.0, "PKY6": 0.0, "PKY7": 0.0, "PEY5": 0.0, "PPY1": 0.0,
+              "PPY2": 0.0, "PPY3": 0.0, "PPY4": 0.0, "PPY5": 0.0, "QDZ10": 0.0, "QDZ11": 0.0,
+              "PPZ1": 0.0, "PPZ2": 0.0, "PFZ1": 0.0, "LKYC": 1.0, "LKZC": 1.0}
+
+#: FITTYP values accepted, by the version they name (MF-Tyre/MF-Tool numbering, as MFeval reads it).
+FITTYP_VERSIONS = {6.0: "5.2", 21.0: "5.2", 61.0: "6.1", 62.0: "6.2"}
+
+
+def is_mf52(fittyp: float) -> bool:
+    """True for the FITTYP values of MF 5.2 / PAC2002 (6 and 21), False for MF 6.1/6.2 (61, 62)."""
+    return fittyp < 50.0
 
 
 def _source(section: str, key: str) -> str:
     base = _NEUTRAL if section == "SCALING_COEFFICIENTS" else _TVD
+    if key in ("FITTYP", "PHY3"):
+        base = "the book's set is MF 6.1 (FITTYP 61), which has no PHY3 (0)"
     return f"{base}; .tir [{section}] {key}"
 
 
 def _positive(name: str) -> bool:
-    return name in {"fnomin", "unloaded_radius", "width", "longvl", "vertical_stiffness", "nompres",
+    return name in {"fittyp", "fnomin", "unloaded_radius", "width", "longvl", "vertical_stiffness", "nompres",
                     "ellips_length", "ellips_height", "ellips_order", "ellips_nwidth", "lfzo"}
 
 
@@ -155,7 +188,8 @@ MagicFormulaTireParams = dataclasses.make_dataclass(
     namespace={
         "__post_init__": lambda self: validate(self),
         "__doc__": (
-            "Magic Formula 6.x tire parameters (one wheel), named after the lower-case .tir keys.\n\n"
+            "Magic Formula 6.1/6.2 or 5.2 (PAC2002) tire parameters (one wheel), named after the\n"
+            "lower-case .tir keys; ``fittyp`` selects the version's inclination terms.\n\n"
             "Defaults are the 205/60R15 set of Pacejka, Tyre and Vehicle Dynamics, 3rd ed., Appendix 3;\n"
             "read other sets with :func:`sharedsteer.rackforce.tir.read_tir_params`."
         ),
@@ -223,7 +257,9 @@ def mf_lateral_coefficients(normal_load, inclination, p):
     fz0 = p.fnomin * p.lfzo
     dfz = (fz - fz0) / fz0
     dpi = (p.inflpres - p.nompres) / p.nompres
-    g = sin(inclination)
+    mf52 = p.fittyp < 50.0
+    # MF 6.1 uses gamma* = sin(gamma); MF 5.2 the scaled angle gamma_y = gamma LGAY (TVD 2nd ed.)
+    g = if_else(mf52, inclination * p.lgay, sin(inclination))
     c_y = p.pcy1 * p.lcy
     mu_y = (p.pdy1 + p.pdy2 * dfz) * (1.0 + p.ppy3 * dpi + p.ppy4 * dpi * dpi) * (1.0 - p.pdy3 * g * g) * p.lmuy
     d_y = mu_y * fz
@@ -232,9 +268,11 @@ def mf_lateral_coefficients(normal_load, inclination, p):
     # K_ya carries the sign of PKY1; keep it away from zero with that sign (MF-Tool's epsilon).
     k_ya_safe = k_ya + sign(p.pky1) * _EPS
     k_yg0 = fz * (p.pky6 + p.pky7 * dfz) * (1.0 + p.ppy5 * dpi) * p.lkyc
-    s_vyg = fz * (p.pvy3 + p.pvy4 * dfz) * g * p.lkyc * p.lmuy
+    # the camber part of S_Vy: scaled by LKYC in 6.1, by LVY in 5.2
+    s_vyg = fz * (p.pvy3 + p.pvy4 * dfz) * g * if_else(mf52, p.lvy, p.lkyc) * p.lmuy
     s_vy = fz * (p.pvy1 + p.pvy2 * dfz) * p.lvy * p.lmuy + s_vyg
-    s_hy = (p.phy1 + p.phy2 * dfz) * p.lhy + (k_yg0 * g - s_vyg) / k_ya_safe
+    # 6.1 shifts by the camber stiffness K_yg0; 5.2 by PHY3 gamma_y directly
+    s_hy = (p.phy1 + p.phy2 * dfz) * p.lhy + if_else(mf52, p.phy3 * g, (k_yg0 * g - s_vyg) / k_ya_safe)
     e_base = (p.pey1 + p.pey2 * dfz) * p.ley
     e_sym = e_base * (1.0 + p.pey5 * g * g)
     e_asym = e_base * (p.pey3 + p.pey4 * g)
@@ -299,13 +337,14 @@ def mf_trail_coefficients(normal_load, inclination, k_ya, s_hy, s_vy, b_y, c_y, 
     fz0 = p.fnomin * p.lfzo
     dfz = (fz - fz0) / fz0
     dpi = (p.inflpres - p.nompres) / p.nompres
-    g = sin(inclination)
+    mf52 = p.fittyp < 50.0
+    g = if_else(mf52, inclination * p.lgaz, sin(inclination))
     s_ht = p.qhz1 + p.qhz2 * dfz + (p.qhz3 + p.qhz4 * dfz) * g
     b_t = fmax((p.qbz1 + p.qbz2 * dfz + p.qbz3 * dfz * dfz) * (1.0 + p.qbz4 * g + p.qbz5 * fabs(g))
                * p.lky / p.lmuy, 0.0)
     c_t = p.qcz1
     d_t0 = fz * (p.unloaded_radius / fz0) * (p.qdz1 + p.qdz2 * dfz) * (1.0 - p.ppz1 * dpi) * p.ltr
-    d_t = d_t0 * (1.0 + p.qdz3 * fabs(g) + p.qdz4 * g * g)
+    d_t = d_t0 * (1.0 + p.qdz3 * if_else(mf52, g, fabs(g)) + p.qdz4 * g * g)  # 5.2: gamma_z, not |.|
     e_t0 = p.qez1 + p.qez2 * dfz + p.qez3 * dfz * dfz
     e_t1 = p.qez4 + p.qez5 * g
     k_ya_safe = k_ya + sign(p.pky1) * _EPS
@@ -368,7 +407,9 @@ def mf_aligning_moment(slip_angle, normal_load, inclination, p):
     fy, k_ya, s_hy, s_vy, b_y, c_y = mf_lateral_force(slip_angle, normal_load, inclination, p)
     fy_g0, _k0, _sh0, _sv0, _b0, _c0 = mf_lateral_force(slip_angle, normal_load, 0.0, p)
     trail, m_zr = mf_trail_and_residual(slip_angle, normal_load, inclination, k_ya, s_hy, s_vy, b_y, c_y, p)
-    return -trail * fy_g0 + m_zr, trail, m_zr, fy
+    # MF 6.1 multiplies the trail by F'_y0 at zero inclination, MF 5.2 by F_y0 itself
+    fy_trail = if_else(p.fittyp < 50.0, fy, fy_g0)
+    return -trail * fy_trail + m_zr, trail, m_zr, fy
 
 
 @model_function
@@ -505,3 +546,35 @@ def q_fz1(p) -> float:
     """The dimensionless linear vertical-stiffness coefficient implied by ``VERTICAL_STIFFNESS``."""
     k = p.vertical_stiffness * p.unloaded_radius / p.fnomin
     return math.sqrt(max(k * k - 4.0 * p.q_fz2, 0.0))
+
+
+def mf_slip_grid(p, slip_angle, normal_load, inclination=(0.0,)):
+    """Lateral force, aligning moment, trail and residual torque over a grid of operating points.
+
+    Parameters
+    ----------
+    p : MagicFormulaTireParams
+        A tire (any version: ``fittyp`` selects MF 6.1/6.2 or 5.2).
+    slip_angle, normal_load, inclination : sequences of float
+        ``alpha`` (rad), ``F_z`` (N), ``gamma`` (rad).
+
+    Returns
+    -------
+    dict of numpy arrays of shape (n_load * n_inclination * n_alpha,)
+        ``alpha``, ``fz``, ``inclination`` (the grid, slip angle varying fastest), ``fy`` (N),
+        ``mz`` (N m), ``trail`` (m) and ``residual_torque`` (N m) of :func:`mf_aligning_moment`.
+    """
+    import numpy as np
+
+    from sharedsteer.params import as_kernel
+
+    k = as_kernel(p)
+    rows = []
+    for fz in normal_load:
+        for g in inclination:
+            for a in slip_angle:
+                mz, trail, mzr, fy = mf_aligning_moment(float(a), float(fz), float(g), k)
+                rows.append((a, fz, g, fy, mz, trail, mzr))
+    cols = np.array(rows, dtype=float).reshape(-1, 7).T
+    names = ("alpha", "fz", "inclination", "fy", "mz", "trail", "residual_torque")
+    return dict(zip(names, cols))

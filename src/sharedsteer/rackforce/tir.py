@@ -5,7 +5,8 @@ optional trailing comment after ``$`` (``!`` and ``$`` at the start of a line ar
 Values are numbers or quoted strings. Some sections (``[SHAPE]`` and other tables) hold a header in
 braces followed by rows of numbers. :func:`read_tir` keeps every section, key, table and comment
 (unknown keys included), :func:`write_tir` writes them back, and :func:`tir_to_params` builds a
-:class:`~sharedsteer.models.tires_mf.MagicFormulaTireParams`, naming every missing required key.
+:class:`~sharedsteer.models.tires_mf.MagicFormulaTireParams` for Magic Formula 6.1/6.2 or 5.2
+(PAC2002) files (``FITTYP`` read and checked), naming every missing required key.
 
 Example
 -------
@@ -26,7 +27,9 @@ from typing import Union
 
 import sharedsteer
 from sharedsteer.errors import InputError
-from sharedsteer.models.tires_mf import MF_FIELDS, MF_OPTIONAL_KEYS, MagicFormulaTireParams
+from sharedsteer.models.tires_mf import (
+    FITTYP_VERSIONS, MF52_FIXED, MF_FIELDS, MF_OPTIONAL_KEYS, MagicFormulaTireParams, is_mf52,
+)
 
 Value = Union[float, str]
 
@@ -212,21 +215,77 @@ def write_tir(tir: TirFile, path: str | Path) -> None:
     Path(path).write_text(format_tir(tir), encoding="utf-8")
 
 
-def tir_to_params(tir: TirFile) -> MagicFormulaTireParams:
-    """Build :class:`MagicFormulaTireParams` from a parsed file.
+def tir_fittyp(tir: TirFile) -> float:
+    """The Magic Formula version of a parsed file as its ``FITTYP`` number, checked.
 
-    Keys are looked up in their usual section first and then in any section (files in the wild
-    move keys around). Scaling factors and pressure terms default to their neutral values when
-    absent, as MF-Tool does; every other missing key is reported by name in one error.
+    ``[MODEL] FITTYP`` is read when present: 61 and 62 are MF 6.1 and 6.2, 6 and 21 are MF 5.2
+    (MF-Tool's numbering, as MFeval reads it). A file without ``FITTYP`` whose
+    ``PROPERTY_FILE_FORMAT`` is ``'PAC2002'`` (MSC ADAMS, Project Chrono) is MF 5.2 and gets 6;
+    a file with neither is taken as 6.1 (61), the version of every other key this reader knows.
+
+    Raises
+    ------
+    InputError
+        For a FITTYP this evaluator does not implement, naming the value and the accepted ones.
     """
+    v = tir.get("MODEL", "FITTYP")
+    if v is None:
+        found = tir.find("FITTYP")
+        v = found[1] if found else None
+    if v is None:
+        fmt = tir.get("MODEL", "PROPERTY_FILE_FORMAT")
+        if isinstance(fmt, str) and fmt.strip().upper() == "PAC2002":
+            return 6.0
+        return 61.0
+    if isinstance(v, str):
+        raise InputError(f"{tir.source}: [MODEL] FITTYP must be a number (61, 62, 6 or 21), got the string {v!r}")
+    if float(v) not in FITTYP_VERSIONS:
+        accepted = ", ".join(f"{k:g} (MF {ver})" for k, ver in FITTYP_VERSIONS.items())
+        raise InputError(f"{tir.source}: [MODEL] FITTYP = {v:g} is a Magic Formula version this evaluator "
+                         f"does not implement; accepted: {accepted}")
+    return float(v)
+
+
+def tir_version(tir: TirFile) -> str:
+    """``"5.2"``, ``"6.1"`` or ``"6.2"``: the Magic Formula version of the file (:func:`tir_fittyp`)."""
+    return FITTYP_VERSIONS[tir_fittyp(tir)]
+
+
+def _lookup(tir: TirFile, section: str, key: str):
+    v = tir.get(section, key)
+    if v is None:
+        found = tir.find(key)
+        v = found[1] if found else None
+    return v
+
+
+#: Keys an MF 5.2 file may lack that the 6.1 vertical and contact-patch models use, with the
+#: value taken instead (chosen: a linear vertical stiffness, and the contact patch of the
+#: book's 205/60R15 set, which only the enveloping of the RR estimator reads).
+MF52_DEFAULTS = {"Q_FZ2": 0.0, "Q_RA1": 0.671, "Q_RA2": 0.733}
+
+
+def tir_to_params_info(tir: TirFile) -> tuple[MagicFormulaTireParams, dict[str, float]]:
+    """:func:`tir_to_params` and the keys that were absent and took a default (``{KEY: value}``)."""
     values: dict[str, float] = {}
+    defaulted: dict[str, float] = {}
     missing: list[str] = []
     defaults = MagicFormulaTireParams()
+    fittyp = tir_fittyp(tir)
+    mf52 = is_mf52(fittyp)
     for name, section, key, _value, _unit, _meaning in MF_FIELDS:
-        v = tir.get(section, key)
-        if v is None:
-            found = tir.find(key)
-            v = found[1] if found else None
+        if key == "FITTYP":
+            values[name] = fittyp
+            continue
+        if mf52 and key in MF52_FIXED:
+            # not a 5.2 key: the value that turns the 6.1 equations into the 5.2 ones
+            values[name] = MF52_FIXED[key]
+            continue
+        v = _lookup(tir, section, key)
+        if v is None and key in ("INFLPRES", "NOMPRES"):
+            v = _lookup(tir, "TIRE_CONDITIONS", "IP" if key == "INFLPRES" else "IP_NOM")  # PAC2002 names
+        if v is None and mf52 and key in ("Q_RA1", "Q_RA2"):
+            v = _lookup(tir, "CONTACT_PATCH", key.replace("_RA", "_A"))  # MF-Swift 5.x names Q_A1, Q_A2
         if v is None:
             if key in MF_OPTIONAL_KEYS:
                 if section == "SCALING_COEFFICIENTS":
@@ -239,6 +298,11 @@ def tir_to_params(tir: TirFile) -> MagicFormulaTireParams:
                     values[name] = getattr(defaults, name)
                 else:
                     values[name] = 0.0
+                defaulted[key] = values[name]
+                continue
+            if mf52 and key in MF52_DEFAULTS:
+                values[name] = MF52_DEFAULTS[key]
+                defaulted[key] = values[name]
                 continue
             missing.append(f"[{section}] {key}")
             continue
@@ -246,9 +310,24 @@ def tir_to_params(tir: TirFile) -> MagicFormulaTireParams:
             raise InputError(f"{tir.source}: key {key} must be a number, got the string {v!r}")
         values[name] = float(v)
     if missing:
-        raise InputError(f"{tir.source} is missing required key(s): {', '.join(missing)}; "
-                         "add them (see the shipped tvd_205_60R15.tir for the format)")
-    return MagicFormulaTireParams(**values)
+        version = FITTYP_VERSIONS[fittyp]
+        raise InputError(f"{tir.source} (MF {version}, FITTYP {fittyp:g}) is missing required key(s): "
+                         f"{', '.join(missing)}; add them (see the shipped tvd_205_60R15.tir for the format)")
+    return MagicFormulaTireParams(**values), defaulted
+
+
+def tir_to_params(tir: TirFile) -> MagicFormulaTireParams:
+    """Build :class:`MagicFormulaTireParams` from a parsed file of MF 6.1/6.2 or 5.2.
+
+    The version comes from ``FITTYP`` (:func:`tir_fittyp`). Keys are looked up in their usual
+    section first and then in any section (files in the wild move keys around). Scaling factors
+    and pressure terms default to their neutral values when absent, as MF-Tool does. For a 5.2
+    file the 6.1-only keys take the values of :data:`~sharedsteer.models.tires_mf.MF52_FIXED`
+    (whatever the file says), PAC2002's ``IP``/``IP_NOM`` stand for ``INFLPRES``/``NOMPRES``, and
+    the vertical and contact keys 5.2 may lack take :data:`MF52_DEFAULTS`. Every other missing
+    key is reported by name in one error.
+    """
+    return tir_to_params_info(tir)[0]
 
 
 def read_tir_params(path: str | Path) -> MagicFormulaTireParams:
