@@ -79,6 +79,28 @@ def register(subparsers) -> None:
     q.add_argument("--rate", type=float, default=250.0, help="output sample rate (Hz), default 250")
     q.set_defaults(func=_from_can)
 
+    q = sub.add_parser("live", help="run an estimator on a live CAN bus: decode inputs, publish estimates",
+                       description="Listen on a CAN bus (python-can), decode the input frames with a DBC "
+                       "and a JSON mapping, step the estimator on every trigger frame and send the "
+                       "estimate frame (docs/rack-force.md, 'Live CAN'). Stops after --duration, "
+                       "--max-estimates or Ctrl-C and prints the counters and latencies.")
+    q.add_argument("--interface", default="socketcan",
+                   help="python-can interface (default socketcan; virtual for an in-process test bus)")
+    q.add_argument("--channel", required=True, help="bus channel, e.g. can0 or vcan0")
+    q.add_argument("--bitrate", type=int, default=None, help="bit rate in bit/s where the interface sets it")
+    q.add_argument("--dbc", required=True, help="DBC file with the input messages and the estimate message")
+    q.add_argument("--mapping", required=True, help="JSON mapping with 'estimate' (and optional 'trigger')")
+    q.add_argument("--model", default="brush", choices=_MODELS, help="tire model of the estimator (default brush)")
+    q.add_argument("--vehicle", default="midsize_suv", help="vehicle set (default midsize_suv)")
+    q.add_argument("--tire", help=".tir file for the rigid ring model (default: TVD 205/60R15)")
+    q.add_argument("--duration", type=float, default=None, metavar="SECONDS", help="stop after this wall time")
+    q.add_argument("--max-estimates", type=int, default=None, metavar="N", help="stop after N estimates")
+    q.add_argument("--out", help="CSV of every estimate: time, inputs (SI) and outputs")
+    q.add_argument("--realtime-priority", action="store_true",
+                   help="ask for SCHED_FIFO 10 once the estimator is compiled (root or CAP_SYS_NICE)")
+    q.add_argument("--json", action="store_true", help="print the counters and latencies as JSON")
+    q.set_defaults(func=_live)
+
 
 def _read_inputs(path):
     from sharedsteer.rackforce import INPUT_COLUMNS, OPTIONAL_INPUT_COLUMNS
@@ -222,4 +244,40 @@ def _from_can(args):
     if args.cleats_out:
         onsets = detect_cleat_onsets(inputs, mapping)
         pd.DataFrame(onsets, columns=["station", "height", "length", "angle"]).to_csv(args.cleats_out, index=False)
+    return 0
+
+
+def _live(args):
+    from sharedsteer.rackforce.can_live import CanRackForceNode, open_bus
+
+    if args.max_estimates is not None and args.max_estimates < 1:
+        raise InputError(f"--max-estimates must be >= 1, got {args.max_estimates}")
+    options = {"vehicle": args.vehicle}
+    if args.tire:
+        options["tire"] = args.tire
+    node = CanRackForceNode(args.dbc, args.mapping, model=args.model, record=bool(args.out), **options)
+    kwargs = {"bitrate": args.bitrate} if args.bitrate is not None else {}
+    bus = open_bus(args.interface, args.channel, **kwargs)
+    from sharedsteer.cli.drive import set_realtime_priority
+
+    priority = set_realtime_priority(args.realtime_priority)  # after compiling, which must not run at FIFO
+    interrupted = False
+    try:
+        node.serve(bus, duration_s=args.duration, max_estimates=args.max_estimates)
+    except KeyboardInterrupt:  # Ctrl-C ends a live run normally: report what was done
+        interrupted = True
+    finally:
+        bus.shutdown()
+    if args.out:
+        import pandas as pd
+
+        pd.DataFrame(node.records).to_csv(args.out, index=False, float_format="%.17g")
+    summary = {"interface": args.interface, "channel": args.channel, "model": args.model,
+               "interrupted": interrupted, "priority": priority, **node.stats.summary(), "units": "latencies in microseconds"}
+    if args.json:
+        print_json(summary)
+    else:
+        lat = summary["trigger_to_send"]
+        print(f"{summary['estimates_out']} estimates from {summary['frames_in']} input frames; trigger frame "
+              f"to estimate frame p50 {lat['p50_us']} us, p99 {lat['p99_us']} us; saturated {summary['saturated']}")
     return 0

@@ -60,10 +60,10 @@ def read_mapping(path_or_dict) -> dict[str, Any]:
         except json.JSONDecodeError as exc:
             raise InputError(f"mapping file {p} is not valid JSON: {exc}") from None
         where = str(p)
+    entries = _SIGNAL_COLUMNS + ("rolling_circumference", "cleats", "trigger", "estimate")
     for key in m:
-        if key not in _SIGNAL_COLUMNS + ("rolling_circumference", "cleats"):
-            raise InputError(f"{where}: unknown entry {key!r}; entries: "
-                             f"{', '.join(_SIGNAL_COLUMNS + ('rolling_circumference', 'cleats'))}")
+        if key not in entries:  # trigger and estimate: the live bus (rackforce.can_live), ignored here
+            raise InputError(f"{where}: unknown entry {key!r}; entries: {', '.join(entries)}")
     for key in _SIGNAL_COLUMNS:
         if key in m:
             e = m[key]
