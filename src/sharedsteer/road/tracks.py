@@ -60,7 +60,8 @@ def _shipped(name: str) -> Road:
 
 
 def load_track(path: str | Path) -> Road:
-    """Read a track file (JSON or TOML, see docs/road.md) into a :class:`Road`.
+    """Read a track file (JSON or TOML, see docs/road.md) into a :class:`Road`; a ``.xodr`` path is
+    imported as OpenDRIVE (:func:`sharedsteer.road.opendrive.read_xodr`, one road per file).
 
     Raises
     ------
@@ -68,6 +69,10 @@ def load_track(path: str | Path) -> Road:
         One line naming the file, the offending key and the fix.
     """
     p = Path(path)
+    if p.suffix.lower() == ".xodr":  # an OpenDRIVE road, imported on the fly (road.opendrive)
+        from sharedsteer.road.opendrive import read_xodr
+
+        return read_xodr(p).road
     data = read_data_file(p, "track file")
     return parse_track(data, source=str(p))
 
