@@ -1,0 +1,42 @@
+"""``sharedsteer export fmu``: FMI 2.0 co-simulation FMUs of the models (docs/rack-force.md)."""
+
+from __future__ import annotations
+
+from sharedsteer.cli._common import print_json
+from sharedsteer.errors import InputError
+
+
+def _fmu(args) -> int:
+    if args.model == "steering":
+        raise InputError("--model steering: the steering FMU (wheel dynamics, arm and automation impedances, "
+                         "torque laws) is not implemented yet; --model rackforce is")
+    from sharedsteer.rackforce.export_fmu import build_fmu, model_identifier
+
+    path = build_fmu(args.estimator, args.out, vehicle=args.vehicle, compiler=args.cc)
+    summary = {"fmu": str(path), "model": args.model, "estimator": args.estimator, "vehicle": args.vehicle,
+               "fmi": "2.0 co-simulation", "model_identifier": model_identifier(args.estimator),
+               "platforms": ["linux64", "sources"]}
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"wrote {path} (FMI 2.0 co-simulation, {args.estimator} estimator, vehicle {args.vehicle})")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("export", help="export models for other tools (FMI 2.0 FMU)")
+    s = p.add_subparsers(dest="export_command", metavar="FORMAT", required=True)
+    q = s.add_parser("fmu", help="an FMI 2.0 co-simulation FMU in standard C (no Python at run time)",
+                     description="Write an FMI 2.0 co-simulation FMU: modelDescription.xml, the C source in "
+                     "sources/ and binaries/linux64/*.so built with the system C compiler. Inputs "
+                     "steering_angle (rad), speed (m/s), lateral_slope (rad), longitudinal_slope (rad); "
+                     "outputs rack_force (N) and the estimator's other outputs (docs/rack-force.md).")
+    q.add_argument("--model", required=True, choices=("rackforce", "steering"),
+                   help="rackforce: a rack force estimator; steering: not implemented yet")
+    q.add_argument("--estimator", default="bt", choices=("lt", "bt", "rr"),
+                   help="lt (linear tire) or bt (brush tire, default); rr has no C export yet")
+    q.add_argument("--vehicle", default="midsize_suv", help="vehicle set compiled in (default midsize_suv)")
+    q.add_argument("--out", required=True, help="the .fmu file to write")
+    q.add_argument("--cc", default="cc", help="C compiler (default cc)")
+    q.add_argument("--json", action="store_true", help="print a JSON summary")
+    q.set_defaults(func=_fmu)
