@@ -5,13 +5,14 @@ force) at 250 Hz of a 30 km/h slalom:
 
 * ``fmpy``: through fmpy's ctypes bindings of the FMU's C functions (``fmu.fmi2SetReal``,
   ``fmu.fmi2DoStep``, ``fmu.fmi2GetReal`` called directly), minus the cost of the same number of
-  ctypes calls of a C function that does nothing (``fmi2ExitInitializationMode``), which is the
+  ctypes calls of a C function that does nothing (``fmi2EnterInitializationMode``), which is the
   Python overhead; ``raw_us`` keeps it in;
 * ``c``: a C harness compiled here with the system compiler that loads the FMU's binary with
   ``dlopen`` and calls the same three functions in a loop: the step time with no Python at all.
 
-Target (DESIGN.md / issue 16): brush estimator <= 1 us per step. The steering FMU has no export
-yet (docs/rack-force.md), so its target (<= 2 us) is not measured.
+Target (issue 16): brush estimator <= 1 us per step; steering <= 2 us per step (``--estimator
+steering``: one 1 ms communication step of the steering FMU = one physics sub-step, its four inputs
+set and the steering angle read; Coupled Low impedances, proportional law).
 
 Usage: .venv/bin/python benchmarks/fmu.py [--steps 200000] [--estimator bt]
 """
@@ -31,7 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
-TARGET_US = {"bt": 1.0, "lt": None}
+TARGET_US = {"bt": 1.0, "lt": None, "steering": 2.0}
 
 _HARNESS = r"""
 #include <dlfcn.h>
@@ -49,7 +50,7 @@ int main(int argc, char **argv) {
   long n = atol(argv[3]), k;
   inst_t inst; setup_t setup; mode_t_ enter, leave; real_t set, get; step_t step;
   void *c; unsigned int vin[4] = {0, 1, 2, 3}, vout[1] = {4};
-  double u[4], y = 0.0, sum = 0.0, dt = 0.004;
+  double u[4], y = 0.0, sum = 0.0, dt = atof(argv[4]);
   struct timespec a, b;
   if (!h) { fprintf(stderr, "%s\n", dlerror()); return 1; }
   inst = (inst_t)dlsym(h, "fmi2Instantiate"); setup = (setup_t)dlsym(h, "fmi2SetupExperiment");
@@ -61,7 +62,7 @@ int main(int argc, char **argv) {
   clock_gettime(CLOCK_MONOTONIC, &a);
   for (k = 0; k < n; ++k) {
     double t = k * dt;
-    u[0] = 0.0327 * sin(3.14159265358979 * t); u[1] = 8.33; u[2] = 0.05 * sin(0.314 * t); u[3] = 0.0;
+    u[0] = 0.0327 * sin(3.14159265358979 * t); u[1] = 8.33; u[2] = 0.05 * sin(0.314 * t); u[3] = 0.01;
     set(c, vin, 4, u);
     step(c, t, dt, 1);
     get(c, vout, 1, &y);
@@ -77,16 +78,21 @@ int main(int argc, char **argv) {
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=200000)
-    ap.add_argument("--estimator", default="bt", choices=("lt", "bt"))
+    ap.add_argument("--estimator", default="bt", choices=("lt", "bt", "steering"))
     args = ap.parse_args()
 
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    from sharedsteer.rackforce.export_fmu import build_fmu
+    from sharedsteer.rackforce.export_fmu import build_fmu, build_steering_fmu
 
     tmp = Path(tempfile.mkdtemp())
-    path = build_fmu(args.estimator, tmp / f"rf_{args.estimator}.fmu")
+    if args.estimator == "steering":
+        path = build_steering_fmu(tmp / "steering.fmu")
+        dt = 0.001
+    else:
+        path = build_fmu(args.estimator, tmp / f"rf_{args.estimator}.fmu")
+        dt = 0.004
     md = read_model_description(str(path))
     unzip = extract(str(path))
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
@@ -101,8 +107,7 @@ def main() -> int:
     u = (ctypes.c_double * 4)()
     y = (ctypes.c_double * 1)()
     n = args.steps
-    set_real, do_step, get_real, noop = fmu.fmi2SetReal, fmu.fmi2DoStep, fmu.fmi2GetReal, fmu.fmi2ExitInitializationMode
-    dt = 0.004
+    set_real, do_step, get_real, noop = fmu.fmi2SetReal, fmu.fmi2DoStep, fmu.fmi2GetReal, fmu.fmi2EnterInitializationMode
 
     def run_steps():
         for k in range(n):
@@ -145,7 +150,8 @@ def main() -> int:
         so = Path(unzip) / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
         best = math.inf
         for _ in range(3):
-            res = subprocess.run([str(exe), str(so), md.guid, str(n * 5)], capture_output=True, text=True, check=True)
+            res = subprocess.run([str(exe), str(so), md.guid, str(n * 5), repr(dt)], capture_output=True, text=True,
+                                 check=True)
             best = min(best, float(res.stdout.split()[0]))
         c_us = best
     net = best_raw - best_over

@@ -97,5 +97,98 @@ def test_cli_export_fmu(tmp_path, capsys):
                  "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["model_identifier"] == "sharedsteer_rackforce_lt" and validate_fmu(d["fmu"]) == []
-    assert main(["export", "fmu", "--model", "steering", "--out", str(tmp_path / "s.fmu")]) == 2
-    assert "not implemented yet" in capsys.readouterr().err
+    assert main(["export", "fmu", "--model", "steering", "--estimator", "bt", "--out", str(tmp_path / "s.fmu")]) == 2
+    assert "--estimator applies to --model rackforce only" in capsys.readouterr().err
+    assert main(["export", "fmu", "--model", "steering", "--out", str(tmp_path / "s.fmu"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["model_identifier"] == "sharedsteer_steering"
+    assert validate_fmu(str(tmp_path / "s.fmu")) == []
+
+
+def _steering_run(path, n_comm, sub, inputs, params):
+    md = read_model_description(str(path))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="st")
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.setReal([vr[k] for k in params], list(params.values()))
+    fmu.exitInitializationMode()
+    names = ("steering_angle", "steering_rate", "driver_torque", "automation_torque", "motor_torque",
+             "road_wheel_angle")
+    ins = [vr[n] for n in ("driver_setpoint", "driver_setpoint_rate", "automation_setpoint", "road_feedback_torque")]
+    h = sub * params.get("physics_step", 1e-3)
+    ys = []
+    for k in range(n_comm):
+        fmu.setReal(ins, [float(c[k]) for c in inputs])
+        ys.append(fmu.getReal([vr[n] for n in names]))
+        fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
+    # a parameter cannot change after initialization (variability fixed)
+    with pytest.raises(Exception):
+        fmu.setReal([vr["arm_stiffness"]], [1.0])
+    fmu.terminate()
+    fmu.freeInstance()
+    return dict(zip(names, np.array(ys).T))
+
+
+def _steering_inputs(n_comm):
+    tc = np.arange(n_comm) * 0.01
+    th_h = 0.4 * np.sin(2 * np.pi * 0.3 * tc)
+    return tc, (th_h, 0.4 * 2 * np.pi * 0.3 * np.cos(2 * np.pi * 0.3 * tc),
+                0.6 * np.sign(np.sin(2 * np.pi * 0.2 * tc)), 0.5 * np.sin(tc))
+
+
+def test_steering_fmu_equals_the_python_wheel_with_the_proportional_law(tmp_path):
+    from sharedsteer.models.steering import Coupling, SteeringParams, simulate_steering
+
+    path = build_fmu_steering(tmp_path)
+    n, sub = 600, 10
+    _, cols = _steering_inputs(n)
+    params = {"automation_stiffness": 18.46, "arm_stiffness": 22.0, "arm_damping": 1.0, "decoupled": 1.0,
+              "motor_torque_limit": 8.0, "initial_angle": 0.1}  # Coupled High impedances, saturating, decoupled
+    got = _steering_run(path, n, sub, cols, params)
+    held = [np.repeat(c, sub) for c in cols]
+    t = np.arange(n * sub) * 1e-3
+    ref = simulate_steering(t, held[0], held[2], automation_impedance=18.46, arm_stiffness=22.0, arm_damping=1.0,
+                            params=SteeringParams(motor_torque_limit=8.0), driver_setpoint_rate=held[1],
+                            road_feedback_torque=held[3], coupling=Coupling.DECOUPLED, initial_angle=0.1)
+    for name in got:
+        r = ref[name][::sub]
+        assert np.max(np.abs(got[name] - r)) <= 1e-9 * max(np.ptp(r), 1e-12), name
+    assert np.any(np.abs(ref["motor_torque"]) >= 8.0 - 1e-12)  # the limit was reached
+
+
+def test_steering_fmu_equals_the_python_pi_law(tmp_path):
+    from sharedsteer.automation.torque import pi_law_step, table_2_1_gains
+    from sharedsteer.models.steering import SteeringParams, steering_step_model
+    from sharedsteer.params import as_kernel
+
+    path = build_fmu_steering(tmp_path)
+    n, sub = 400, 10
+    _, cols = _steering_inputs(n)
+    g = table_2_1_gains("active_safety")
+    params = {"torque_law": 1.0, "proportional_gain": g.proportional_gain, "integral_gain": g.integral_gain,
+              "arm_stiffness": 3.8, "arm_damping": 0.56}
+    got = _steering_run(path, n, sub, cols, params)
+    k = as_kernel(SteeringParams())
+    th = w = integral = count = 0.0
+    ref = []
+    for i in range(n):
+        for j in range(sub):
+            tau, integral_n, count_n = pi_law_step(cols[2][i], th, integral, count, 1e-3, g.proportional_gain,
+                                                   g.integral_gain, g.equal_tolerance, g.equal_samples, g.max_torque)
+            if j == 0:
+                ref.append((th, tau))
+            integral, count = integral_n, count_n
+            th, w = steering_step_model(th, w, cols[0][i], cols[1][i], 3.8, 0.56, tau, cols[3][i], k, 1e-3)
+    ref = np.array(ref)
+    for j, name in enumerate(("steering_angle", "automation_torque")):
+        assert np.max(np.abs(got[name] - ref[:, j])) <= 1e-9 * np.ptp(ref[:, j]), name
+
+
+def build_fmu_steering(tmp_path):
+    from sharedsteer.rackforce.export_fmu import build_steering_fmu
+
+    path = build_steering_fmu(tmp_path / "steering.fmu")
+    assert validate_fmu(str(path)) == []
+    return path

@@ -7,19 +7,24 @@ from sharedsteer.errors import InputError
 
 
 def _fmu(args) -> int:
-    if args.model == "steering":
-        raise InputError("--model steering: the steering FMU (wheel dynamics, arm and automation impedances, "
-                         "torque laws) is not implemented yet; --model rackforce is")
-    from sharedsteer.rackforce.export_fmu import build_fmu, model_identifier
+    from sharedsteer.rackforce.export_fmu import STEERING_ID, build_fmu, build_steering_fmu, model_identifier
 
-    path = build_fmu(args.estimator, args.out, vehicle=args.vehicle, compiler=args.cc)
-    summary = {"fmu": str(path), "model": args.model, "estimator": args.estimator, "vehicle": args.vehicle,
-               "fmi": "2.0 co-simulation", "model_identifier": model_identifier(args.estimator),
-               "platforms": ["linux64", "sources"]}
+    if args.model == "steering":
+        if args.estimator is not None:
+            raise InputError("--estimator applies to --model rackforce only; drop it for --model steering")
+        path = build_steering_fmu(args.out, compiler=args.cc)
+        summary = {"fmu": str(path), "model": "steering", "fmi": "2.0 co-simulation", "model_identifier": STEERING_ID,
+                   "platforms": ["linux64", "sources"]}
+    else:
+        estimator = args.estimator or "bt"
+        path = build_fmu(estimator, args.out, vehicle=args.vehicle, compiler=args.cc)
+        summary = {"fmu": str(path), "model": args.model, "estimator": estimator, "vehicle": args.vehicle,
+                   "fmi": "2.0 co-simulation", "model_identifier": model_identifier(estimator),
+                   "platforms": ["linux64", "sources"]}
     if args.json:
         print_json(summary)
     else:
-        print(f"wrote {path} (FMI 2.0 co-simulation, {args.estimator} estimator, vehicle {args.vehicle})")
+        print(f"wrote {path} (FMI 2.0 co-simulation, {summary['model_identifier']})")
     return 0
 
 
@@ -32,9 +37,10 @@ def register(sub) -> None:
                      "steering_angle (rad), speed (m/s), lateral_slope (rad), longitudinal_slope (rad); "
                      "outputs rack_force (N) and the estimator's other outputs (docs/rack-force.md).")
     q.add_argument("--model", required=True, choices=("rackforce", "steering"),
-                   help="rackforce: a rack force estimator; steering: not implemented yet")
-    q.add_argument("--estimator", default="bt", choices=("lt", "bt", "rr"),
-                   help="lt (linear tire) or bt (brush tire, default); rr has no C export yet")
+                   help="rackforce: a rack force estimator; steering: the steering wheel with arm and "
+                   "automation impedances and the torque laws of both chapters (gains as parameters)")
+    q.add_argument("--estimator", default=None, choices=("lt", "bt", "rr"),
+                   help="with --model rackforce: lt (linear tire) or bt (brush tire, default); rr has no C export yet")
     q.add_argument("--vehicle", default="midsize_suv", help="vehicle set compiled in (default midsize_suv)")
     q.add_argument("--out", required=True, help="the .fmu file to write")
     q.add_argument("--cc", default="cc", help="C compiler (default cc)")

@@ -135,12 +135,18 @@ def _functions(model: str, vehicle, settings):
 _BINARY = {ca.OP_ADD: "{0} + {1}", ca.OP_SUB: "{0} - {1}", ca.OP_MUL: "{0} * {1}",
            ca.OP_DIV: "{0} / {1}", ca.OP_ATAN2: "atan2({0}, {1})",
            # the numba/Python semantics of sharedsteer.models.backend: a if a > b else b
-           ca.OP_FMAX: "({0} > {1} ? {0} : {1})", ca.OP_FMIN: "({0} < {1} ? {0} : {1})"}
+           ca.OP_FMAX: "({0} > {1} ? {0} : {1})", ca.OP_FMIN: "({0} < {1} ? {0} : {1})",
+           # comparisons and if_else (CasADi: if_else(c, a, b) = if_else_zero(c, a) + if_else_zero(!c, b))
+           ca.OP_LE: "({0} <= {1} ? 1.0 : 0.0)", ca.OP_LT: "({0} < {1} ? 1.0 : 0.0)",
+           ca.OP_EQ: "({0} == {1} ? 1.0 : 0.0)", ca.OP_NE: "({0} != {1} ? 1.0 : 0.0)",
+           ca.OP_AND: "(({0} != 0.0 && {1} != 0.0) ? 1.0 : 0.0)",
+           ca.OP_OR: "(({0} != 0.0 || {1} != 0.0) ? 1.0 : 0.0)",
+           ca.OP_IF_ELSE_ZERO: "({0} != 0.0 ? {1} : 0.0)"}
 _UNARY = {ca.OP_NEG: "-{0}", ca.OP_SQ: "{0} * {0}", ca.OP_TWICE: "2.0 * {0}",
           ca.OP_ASSIGN: "{0}", ca.OP_FABS: "fabs({0})", ca.OP_SQRT: "sqrt({0})",
           ca.OP_SIN: "sin({0})", ca.OP_COS: "cos({0})", ca.OP_TAN: "tan({0})",
           ca.OP_ATAN: "atan({0})", ca.OP_EXP: "exp({0})", ca.OP_LOG: "log({0})",
-          ca.OP_TANH: "tanh({0})"}
+          ca.OP_TANH: "tanh({0})", ca.OP_NOT: "({0} == 0.0 ? 1.0 : 0.0)"}
 LIBM_CALLS = ("atan2", "sin", "cos", "tan", "atan", "sqrt", "exp", "log", "tanh")
 
 

@@ -296,15 +296,338 @@ def build_fmu(estimator: str, out, *, vehicle: str = "midsize_suv", compiler: st
 
     _check_estimator(estimator)
     veh = resolve_vehicle(vehicle)
+    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"sharedsteer/rackforce/{estimator}/{veh.name}")) + "}"
+    return _package(out, model_identifier(estimator), fmu_c_source(estimator, vehicle=veh.name, guid=guid),
+                    model_description(estimator, vehicle=veh.name, guid=guid), compiler, flags)
+
+
+# --- the steering FMU: wheel dynamics, arm and automation impedances, torque laws -----------------
+#
+# Generated like the estimator: the equations are the .symbolic (CasADi) variants of the model
+# functions of sharedsteer.models.steering and sharedsteer.automation.torque, emitted as C by
+# export_c.emit_c; only the sequencing (sub-steps, held inputs, the FMI wrapper) is written here.
+
+STEERING_ID = "sharedsteer_steering"
+STEERING_INPUTS = (
+    ("driver_setpoint", "rad", "theta_H, the driver's steering-wheel angle setpoint (eq. 3.2)"),
+    ("driver_setpoint_rate", "rad/s", "dtheta_H/dt"),
+    ("automation_setpoint", "rad", "theta_A, the automation's steering-wheel angle setpoint (eq. 3.1, 2.3)"),
+    ("road_feedback_torque", "N.m", "road feedback added to the self-centering torque (0: none)"),
+)
+STEERING_OUTPUTS = (
+    ("steering_angle", "rad", "theta_S"),
+    ("steering_rate", "rad/s", "dtheta_S/dt"),
+    ("driver_torque", "N.m", "tau_H, eq. 3.2"),
+    ("automation_torque", "N.m", "tau_A commanded by the torque law (eq. 3.1 or 2.3)"),
+    ("motor_torque", "N.m", "automation + road feedback rendered by the motor, saturated"),
+    ("road_wheel_angle", "rad", "delta: theta_S (coupled) or theta_A (decoupled) over the steering ratio"),
+)
+
+
+def steering_parameters():
+    """``(name, unit, default, description)`` of the steering FMU's parameters (``fixed``).
+
+    Defaults: the Coupled Low scheme of spec Table 3.1 for the impedances, the Haptic Shared
+    Control PI gains of Table 2.1 (used with ``torque_law = 1``) and the wheel of
+    :class:`~sharedsteer.models.steering.SteeringParams`; ``physics_step`` 1 ms as the engine.
+    """
+    from sharedsteer.automation.torque import PIGains
+    from sharedsteer.models.steering import TABLE_3_1, SteeringParams
+
+    w, cl, pi = SteeringParams(), TABLE_3_1["coupled_low"], PIGains()
+    return (
+        ("torque_law", "", 0.0, "0: proportional automation impedance eq. 3.1 (Chapter 3); 1: PI law eq. 2.3 (Chapter 2)"),
+        ("automation_stiffness", "N.m/rad", cl.automation_impedance, "K_A of eq. 3.1 (Table 3.1, Coupled Low)"),
+        ("proportional_gain", "N.m/rad", pi.proportional_gain, "k_p of eq. 2.3 (Table 2.1, HSC, in N m)"),
+        ("integral_gain", "N.m/(rad.s)", pi.integral_gain, "k_i of eq. 2.3 (Table 2.1, HSC, in N m)"),
+        ("equal_tolerance", "rad", pi.equal_tolerance, "PI reset: |e| within this is 'equal' (one encoder count)"),
+        ("equal_samples", "", float(pi.equal_samples), "PI reset after this many equal samples (2.2.3)"),
+        ("arm_stiffness", "N.m/rad", cl.arm_stiffness, "K_H of eq. 3.2 (Table 3.1, Coupled Low)"),
+        ("arm_damping", "N.m.s/rad", cl.arm_damping, "B_H of eq. 3.2 (Table 3.1, Coupled Low)"),
+        ("wheel_inertia", "kg.m2", w.wheel_inertia, "J_S (spec 3.2.5)"),
+        ("arm_inertia", "kg.m2", w.arm_inertia, "J_H (spec 3.2.5)"),
+        ("centering_stiffness", "N.m/rad", w.centering_stiffness, "K_C of eq. 3.3"),
+        ("wheel_damping", "N.m.s/rad", w.wheel_damping, "B_S (chosen 0: eq. 3.4 exactly)"),
+        ("motor_torque_limit", "N.m", w.motor_torque_limit, "motor limit at the wheel (spec 2.2.2)"),
+        ("steering_ratio", "", w.steering_ratio, "steering-wheel to road-wheel angle ratio (chosen 16)"),
+        ("decoupled", "", 0.0, "1: steer-by-wire, the road wheels follow theta_A (spec 3.2.4)"),
+        ("physics_step", "s", 1e-3, "internal fixed step of the wheel; communication steps are multiples of it"),
+        ("initial_angle", "rad", 0.0, "theta_S at the start"),
+        ("initial_rate", "rad/s", 0.0, "dtheta_S/dt at the start"),
+    )
+
+
+def _steering_functions():
+    import types
+
+    import casadi as ca
+
+    from sharedsteer.automation.torque import pi_law_step
+    from sharedsteer.models.steering import (
+        arm_torque, automation_torque, centering_torque, road_wheel_angle, saturate_motor_torque,
+        steering_step_model,
+    )
+
+    sym = {n: ca.SX.sym(n) for n in (
+        "theta", "omega", "theta_h", "dtheta_h", "theta_a", "road", "integral", "count", "tau_a", "dt", "law",
+        "k_a", "kp", "ki", "tol", "nsamp", "limit", "k_h", "b_h", "j_s", "j_h", "k_c", "b_s", "decoupled", "ratio")}
+    s = types.SimpleNamespace(**sym)
+    if_else = ca.if_else
+    tau_p = automation_torque.symbolic(s.k_a, s.theta_a, s.theta)
+    tau_pi, integral_pi, count_pi = pi_law_step.symbolic(s.theta_a, s.theta, s.integral, s.count, s.dt, s.kp, s.ki,
+                                                         s.tol, s.nsamp, s.limit)
+    use_pi = s.law > 0.5
+    law = (if_else(use_pi, tau_pi, tau_p), if_else(use_pi, integral_pi, s.integral), if_else(use_pi, count_pi, s.count))
+    kern = types.SimpleNamespace(centering_stiffness=s.k_c, motor_torque_limit=s.limit, wheel_inertia=s.j_s,
+                                 arm_inertia=s.j_h, wheel_damping=s.b_s)
+    new_theta, new_omega = steering_step_model.symbolic(s.theta, s.omega, s.theta_h, s.dtheta_h, s.k_h, s.b_h,
+                                                        s.tau_a, s.road, kern, s.dt)
+    tau_h = arm_torque.symbolic(s.k_h, s.b_h, s.theta_h, s.dtheta_h, s.theta, s.omega)
+    tau_road = centering_torque.symbolic(s.k_c, s.theta) + s.road
+    motor = saturate_motor_torque.symbolic(s.tau_a + tau_road, s.limit)
+    delta = road_wheel_angle.symbolic(s.decoupled, s.theta, s.theta_a, s.ratio)
+
+    def fn(name, ins, outs):
+        return ca.Function(name, [sym[n] for n in ins], [o for _, o in outs], list(ins), [n for n, _ in outs],
+                           {"cse": True})
+
+    return (fn("st_law", ("theta_a", "theta", "integral", "count", "dt", "law", "k_a", "kp", "ki", "tol", "nsamp",
+                          "limit"), (("tau_out", law[0]), ("integral_out", law[1]), ("count_out", law[2]))),
+            fn("st_step", ("theta", "omega", "theta_h", "dtheta_h", "k_h", "b_h", "tau_a", "road", "j_s", "j_h",
+                           "k_c", "b_s", "limit", "dt"), (("theta_out", new_theta), ("omega_out", new_omega))),
+            fn("st_outputs", ("theta", "omega", "theta_h", "dtheta_h", "theta_a", "road", "tau_a", "k_h", "b_h",
+                              "k_c", "limit", "decoupled", "ratio"),
+               (("driver_torque", tau_h), ("motor_torque", motor), ("road_wheel_angle", delta))))
+
+
+_STEERING_WRAPPER = r"""
+/* ---- steering FMU: held inputs over a communication step, fixed physics sub-steps ---- */
+#define N_IN 4
+#define N_OUT 6
+#define N_PAR {n_par}
+#define GUID "{guid}"
+enum {{ P_LAW, P_KA, P_KP, P_KI, P_TOL, P_NSAMP, P_KH, P_BH, P_JS, P_JH, P_KC, P_BS, P_LIMIT, P_RATIO, P_DEC, P_DT,
+       P_TH0, P_W0 }};
+static const double st_defaults[N_PAR] = {{ {defaults} }};
+
+typedef struct {{
+  double theta, omega, integral, count;   /* wheel state and PI law state */
+  double u[N_IN], p[N_PAR], time;
+  int initialized;
+  fmi2CallbackFunctions cb;
+  char name[64];
+}} st_fmu;
+
+static void st_log(st_fmu *m, const char *msg) {{
+  if (m->cb.logger) m->cb.logger(m->cb.componentEnvironment, m->name, fmi2Error, "error", "%s", msg);
+}}
+
+/* the torque law at the current state; commit = 1 keeps the PI state it updates */
+static double st_automation_torque(st_fmu *m, int commit) {{
+  double tau, integral, count; const double *p = m->p;
+  st_law(m->u[2], m->theta, m->integral, m->count, p[P_DT], p[P_LAW], p[P_KA], p[P_KP], p[P_KI], p[P_TOL],
+         p[P_NSAMP], p[P_LIMIT], &tau, &integral, &count);
+  if (commit) {{ m->integral = integral; m->count = count; }}
+  return tau;
+}}
+
+static void st_reset_state(st_fmu *m) {{
+  m->theta = m->p[P_TH0]; m->omega = m->p[P_W0]; m->integral = 0.0; m->count = 0.0;
+}}
+
+FMI2_API const char *fmi2GetTypesPlatform(void) {{ return "default"; }}
+FMI2_API const char *fmi2GetVersion(void) {{ return "2.0"; }}
+FMI2_API fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) {{
+  (void)c; (void)on; (void)n; (void)cat; return fmi2OK;
+}}
+FMI2_API fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String location,
+                                       const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                                       fmi2Boolean loggingOn) {{
+  st_fmu *m;
+  (void)location; (void)visible; (void)loggingOn;
+  if (type != fmi2CoSimulation || guid == NULL || strcmp(guid, GUID) != 0) return NULL;
+  m = (functions && functions->allocateMemory) ? (st_fmu *)functions->allocateMemory(1, sizeof(st_fmu))
+                                               : (st_fmu *)calloc(1, sizeof(st_fmu));
+  if (!m) return NULL;
+  memset(m, 0, sizeof(*m));
+  if (functions) m->cb = *functions;
+  strncpy(m->name, name ? name : "steering", sizeof(m->name) - 1);
+  memcpy(m->p, st_defaults, sizeof(st_defaults));
+  st_reset_state(m);
+  return m;
+}}
+FMI2_API void fmi2FreeInstance(fmi2Component c) {{
+  st_fmu *m = (st_fmu *)c;
+  if (!m) return;
+  if (m->cb.freeMemory) m->cb.freeMemory(m); else free(m);
+}}
+FMI2_API fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, fmi2Real tol, fmi2Real start,
+                                        fmi2Boolean stopDefined, fmi2Real stop) {{
+  st_fmu *m = (st_fmu *)c;
+  (void)tolDefined; (void)tol; (void)stopDefined; (void)stop;
+  m->time = start;
+  return fmi2OK;
+}}
+FMI2_API fmi2Status fmi2EnterInitializationMode(fmi2Component c) {{ (void)c; return fmi2OK; }}
+FMI2_API fmi2Status fmi2ExitInitializationMode(fmi2Component c) {{
+  st_fmu *m = (st_fmu *)c;
+  if (!(m->p[P_DT] > 0.0)) {{ st_log(m, "physics_step must be > 0"); return fmi2Error; }}
+  st_reset_state(m); m->initialized = 1;
+  return fmi2OK;
+}}
+FMI2_API fmi2Status fmi2Terminate(fmi2Component c) {{ (void)c; return fmi2OK; }}
+FMI2_API fmi2Status fmi2Reset(fmi2Component c) {{
+  st_fmu *m = (st_fmu *)c;
+  memcpy(m->p, st_defaults, sizeof(st_defaults)); memset(m->u, 0, sizeof(m->u));
+  st_reset_state(m); m->initialized = 0; m->time = 0.0;
+  return fmi2OK;
+}}
+FMI2_API fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real value[]) {{
+  st_fmu *m = (st_fmu *)c;
+  size_t i; const double *p = m->p;
+  double tau = 0.0, out[3] = {{0.0, 0.0, 0.0}};
+  int have = 0;
+  for (i = 0; i < n; ++i) {{
+    unsigned int r = vr[i];
+    if (r < N_IN) value[i] = m->u[r];
+    else if (r < N_IN + N_OUT) {{
+      if (!have) {{
+        tau = st_automation_torque(m, 0);
+        st_outputs(m->theta, m->omega, m->u[0], m->u[1], m->u[2], m->u[3], tau, p[P_KH], p[P_BH], p[P_KC],
+                   p[P_LIMIT], p[P_DEC], p[P_RATIO], &out[0], &out[1], &out[2]);
+        have = 1;
+      }}
+      switch (r - N_IN) {{
+        case 0: value[i] = m->theta; break;
+        case 1: value[i] = m->omega; break;
+        case 2: value[i] = out[0]; break;
+        case 3: value[i] = tau; break;
+        case 4: value[i] = out[1]; break;
+        default: value[i] = out[2]; break;
+      }}
+    }} else if (r < N_IN + N_OUT + N_PAR) value[i] = m->p[r - N_IN - N_OUT];
+    else {{ st_log(m, "fmi2GetReal: unknown value reference"); return fmi2Error; }}
+  }}
+  return fmi2OK;
+}}
+FMI2_API fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real value[]) {{
+  st_fmu *m = (st_fmu *)c;
+  size_t i;
+  for (i = 0; i < n; ++i) {{
+    unsigned int r = vr[i];
+    if (r < N_IN) m->u[r] = value[i];
+    else if (r >= N_IN + N_OUT && r < N_IN + N_OUT + N_PAR) {{
+      if (m->initialized) {{ st_log(m, "parameters are fixed: set them before fmi2ExitInitializationMode"); return fmi2Error; }}
+      m->p[r - N_IN - N_OUT] = value[i];
+    }} else {{ st_log(m, "fmi2SetReal: outputs cannot be set"); return fmi2Error; }}
+  }}
+  return fmi2OK;
+}}
+FMI2_API fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {{
+  st_fmu *m = (st_fmu *)c;
+  const double *p = m->p, dt = p[P_DT];
+  double steps = floor(h / dt + 0.5), tau, th, w;
+  long k, n;
+  (void)noSetFMUStatePriorToCurrentPoint;
+  if (!(h > 0.0) || steps < 1.0 || fabs(steps * dt - h) > 1e-9 * h) {{
+    st_log(m, "fmi2DoStep: the communication step must be a whole multiple of physics_step"); return fmi2Error;
+  }}
+  n = (long)steps;
+  for (k = 0; k < n; ++k) {{  /* inputs held over the communication step, torques held over each sub-step */
+    tau = st_automation_torque(m, 1);
+    st_step(m->theta, m->omega, m->u[0], m->u[1], p[P_KH], p[P_BH], tau, m->u[3], p[P_JS], p[P_JH], p[P_KC],
+            p[P_BS], p[P_LIMIT], dt, &th, &w);
+    m->theta = th; m->omega = w;
+  }}
+  m->time = t + h;
+  return fmi2OK;
+}}
+"""
+
+
+def steering_c_source(guid: str) -> str:
+    """The C file of the steering FMU (model functions emitted from CasADi, plus the FMI wrapper)."""
+    from sharedsteer.rackforce.export_c import emit_c
+
+    pars = steering_parameters()
+    head = ("/* sharedsteer steering wheel FMU (spec eq. 3.1-3.4, 2.3), C99. Generated by\n"
+            " * sharedsteer.rackforce.export_fmu from the CasADi variants of sharedsteer.models.steering and\n"
+            " * sharedsteer.automation.torque. Only the C standard library. */\n#include <math.h>\n")
+    unsupported = _FMI2_WRAPPER[_FMI2_WRAPPER.index("#define RF_UNSUPPORTED"):]
+    return (head + _FMI2_DECLARATIONS + "\n".join(emit_c(f) for f in _steering_functions())
+            + _STEERING_WRAPPER.format(n_par=len(pars), guid=guid,
+                                       defaults=", ".join(repr(float(d)) for _, _, d, _ in pars))
+            + unsupported.replace("{{", "{").replace("}}", "}"))
+
+
+def steering_model_description(guid: str) -> str:
+    """``modelDescription.xml`` of the steering FMU."""
+    from sharedsteer import __version__
+
+    units = dict(_UNITS, **{"N.m/rad": 'kg="1" m="2" s="-2" rad="-1"', "N.m/(rad.s)": 'kg="1" m="2" s="-3" rad="-1"',
+                            "N.m.s/rad": 'kg="1" m="2" s="-1" rad="-1"', "kg.m2": 'kg="1" m="2"', "s": 's="1"'})
+    rows, k = [], 0
+    for name, unit, desc in STEERING_INPUTS:
+        rows.append(f'    <ScalarVariable name="{name}" valueReference="{k}" causality="input" variability="continuous" '
+                    f'description={quoteattr(desc)}><Real unit="{unit}" start="0.0"/></ScalarVariable>')
+        k += 1
+    for name, unit, desc in STEERING_OUTPUTS:
+        rows.append(f'    <ScalarVariable name="{name}" valueReference="{k}" causality="output" variability="continuous" '
+                    f'initial="calculated" description={quoteattr(desc)}><Real unit="{unit}"/></ScalarVariable>')
+        k += 1
+    for name, unit, default, desc in steering_parameters():
+        u = f' unit="{unit}"' if unit else ""
+        rows.append(f'    <ScalarVariable name="{name}" valueReference="{k}" causality="parameter" variability="fixed" '
+                    f'description={quoteattr(desc)}><Real{u} start="{float(default)!r}"/></ScalarVariable>')
+        k += 1
+    n_in = len(STEERING_INPUTS)
+    # angle and rate are states (no direct feedthrough); the torques and the road-wheel angle depend on inputs
+    direct = {"steering_angle": "", "steering_rate": "", "driver_torque": "1 2", "automation_torque": "3",
+              "motor_torque": "3 4", "road_wheel_angle": "3"}
+    outs = "\n".join(f'      <Unknown index="{n_in + j + 1}" dependencies="{direct[name]}"/>'
+                     for j, (name, _, _) in enumerate(STEERING_OUTPUTS))
+    unit_rows = "\n".join(f'    <Unit name="{u}"><BaseUnit {b}/></Unit>' for u, b in units.items())
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="{STEERING_ID}" guid="{guid}"
+  description="sharedsteer steering wheel with arm and automation impedances and the torque laws of spec chapters 2 and 3"
+  generationTool="sharedsteer {__version__}" variableNamingConvention="flat" numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="{STEERING_ID}" canHandleVariableCommunicationStepSize="true"
+    canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="false">
+    <SourceFiles><File name="{STEERING_ID}.c"/></SourceFiles>
+  </CoSimulation>
+  <UnitDefinitions>
+{unit_rows}
+  </UnitDefinitions>
+  <DefaultExperiment startTime="0.0" stepSize="0.001"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+{outs}
+    </Outputs>
+    <InitialUnknowns>
+{outs}
+    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build_steering_fmu(out, *, compiler: str = "cc",
+                       flags=("-std=c99", "-O2", "-Wall", "-pedantic", "-fvisibility=hidden")) -> Path:
+    """Write the steering FMU to ``out`` (see :func:`build_fmu` for the layout and the errors)."""
+    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "sharedsteer/steering/1")) + "}"
+    return _package(out, STEERING_ID, steering_c_source(guid), steering_model_description(guid), compiler, flags)
+
+
+def _package(out, mid, src, description, compiler, flags) -> Path:
     exe = shutil.which(compiler)
     if exe is None:
         raise InputError(f"C compiler {compiler!r} not found; install one (Debian: apt-get install gcc)")
     out = Path(out)
     if out.suffix != ".fmu":
         raise InputError(f"--out {out}: an FMU file name ends in .fmu")
-    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"sharedsteer/rackforce/{estimator}/{veh.name}")) + "}"
-    mid = model_identifier(estimator)
-    src = fmu_c_source(estimator, vehicle=veh.name, guid=guid)
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         (d / "sources").mkdir()
@@ -316,7 +639,7 @@ def build_fmu(estimator: str, out, *, vehicle: str = "midsize_suv", compiler: st
         if res.returncode != 0:
             first = res.stderr.strip().splitlines()[0] if res.stderr.strip() else f"exit {res.returncode}"
             raise InputError(f"{compiler} failed to compile the FMU source: {first}")
-        (d / "modelDescription.xml").write_text(model_description(estimator, vehicle=veh.name, guid=guid))
+        (d / "modelDescription.xml").write_text(description)
         out.parent.mkdir(parents=True, exist_ok=True)
         with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
             for p in sorted(d.rglob("*")):
