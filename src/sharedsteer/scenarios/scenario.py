@@ -119,7 +119,8 @@ class Scenario:
     ----------
     name : str
     track : str
-        ``chapter2``, ``chapter3`` or the path of a track file.
+        ``chapter2``, ``chapter3``, the path of a track file, or an OpenDRIVE ``.xodr`` (one road;
+        imported by :func:`sharedsteer.road.opendrive.read_xodr`).
     vehicle : str
         A vehicle parameter set name (``sharedsteer.models.vehicles``).
     speed : float
