@@ -32,7 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
-TARGET_US = {"bt": 1.0, "lt": None, "steering": 2.0}
+TARGET_US = {"bt": 1.0, "lt": None, "rr": None, "steering": 2.0}
 
 _HARNESS = r"""
 #include <dlfcn.h>
@@ -78,7 +78,7 @@ int main(int argc, char **argv) {
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=200000)
-    ap.add_argument("--estimator", default="bt", choices=("lt", "bt", "steering"))
+    ap.add_argument("--estimator", default="bt", choices=("lt", "bt", "rr", "steering"))
     args = ap.parse_args()
 
     from fmpy import extract, read_model_description

@@ -43,7 +43,7 @@ def _simulate(path, t, cols):
     return np.array(ys)
 
 
-@pytest.mark.parametrize("estimator,model", [("lt", "linear"), ("bt", "brush")])
+@pytest.mark.parametrize("estimator,model", [("lt", "linear"), ("bt", "brush"), ("rr", "rigid_ring")])
 def test_fmu_validates_and_equals_the_python_estimator(tmp_path, estimator, model):
     path = build_fmu(estimator, tmp_path / f"rf_{estimator}.fmu")
     assert validate_fmu(str(path)) == []
@@ -80,8 +80,8 @@ def test_fmu_contents_and_errors(tmp_path):
                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bad")
     with pytest.raises(Exception):
         fmu.instantiate()
-    with pytest.raises(InputError, match="rigid ring estimator has no C export"):
-        build_fmu("rr", tmp_path / "rr.fmu")
+    with pytest.raises(InputError, match="--estimator must be lt, bt or rr"):
+        build_fmu("mf", tmp_path / "mf.fmu")
     with pytest.raises(InputError, match="ends in .fmu"):
         build_fmu("bt", tmp_path / "bt.zip")
     with pytest.raises(InputError, match="C compiler 'no-such-cc' not found"):

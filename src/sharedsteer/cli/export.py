@@ -17,7 +17,9 @@ def _fmu(args) -> int:
                    "platforms": ["linux64", "sources"]}
     else:
         estimator = args.estimator or "bt"
-        path = build_fmu(estimator, args.out, vehicle=args.vehicle, compiler=args.cc)
+        if args.tire and estimator != "rr":
+            raise InputError("--tire applies to --estimator rr only (lt and bt have no Magic Formula tire)")
+        path = build_fmu(estimator, args.out, vehicle=args.vehicle, tire=args.tire, compiler=args.cc)
         summary = {"fmu": str(path), "model": args.model, "estimator": estimator, "vehicle": args.vehicle,
                    "fmi": "2.0 co-simulation", "model_identifier": model_identifier(estimator),
                    "platforms": ["linux64", "sources"]}
@@ -40,7 +42,9 @@ def register(sub) -> None:
                    help="rackforce: a rack force estimator; steering: the steering wheel with arm and "
                    "automation impedances and the torque laws of both chapters (gains as parameters)")
     q.add_argument("--estimator", default=None, choices=("lt", "bt", "rr"),
-                   help="with --model rackforce: lt (linear tire) or bt (brush tire, default); rr has no C export yet")
+                   help="with --model rackforce: lt (linear tire), bt (brush tire, default) or rr (rigid ring with "
+                   "the Magic Formula tire, on a road without cleats)")
+    q.add_argument("--tire", default=None, help="with --estimator rr: .tir file or shipped name (default TVD 205/60R15)")
     q.add_argument("--vehicle", default="midsize_suv", help="vehicle set compiled in (default midsize_suv)")
     q.add_argument("--out", required=True, help="the .fmu file to write")
     q.add_argument("--cc", default="cc", help="C compiler (default cc)")

@@ -64,8 +64,9 @@ def register(subparsers) -> None:
     q.add_argument("--vehicle", default="midsize_suv")
     q.set_defaults(func=_compensate)
 
-    q = sub.add_parser("export-c", help="write dependency-free C99 source of the LT/BT estimator step")
-    q.add_argument("--model", required=True, choices=("linear", "brush"))
+    q = sub.add_parser("export-c", help="write dependency-free C99 source of the LT/BT/RR estimator step "
+                       "(RR: on a road without cleats)")
+    q.add_argument("--model", required=True, choices=("linear", "brush", "rigid_ring"))
     q.add_argument("--vehicle", default="midsize_suv")
     q.add_argument("--out", help="C file to write (default: print)")
     q.set_defaults(func=_export_c)

@@ -1,5 +1,9 @@
 """Dependency-free C99 source of the LT/BT rack force estimator step, for embedded targets.
 
+The RR estimator is exported too (``"rigid_ring"``) for a road without cleats: its Magic Formula
+tire (any .tir, 6.1/6.2 or 5.2) and vertical model on the road plane, with the same driver; the
+enveloping over cleats (loops over the cleat list) is not exported.
+
 The model equations are not written a second time: the tire, slip, load and bicycle equations are
 the ``.symbolic`` (CasADi) variants of the same model functions the Python estimators compile with
 numba, and a small emitter here turns their CasADi expression graphs into straight-line
@@ -89,7 +93,41 @@ def _rebound(model_function, **ops):
     return types.FunctionType(f.__code__, g, f.__name__, f.__defaults__, f.__closure__)
 
 
-def _functions(model: str, vehicle, settings):
+def _rigid_ring_axle(vehicle, settings, mf_tire):
+    """The RR axle on a road without cleats (kernels._forces, _rr_normal_force, _rr_axle): the
+    effective road is the flat plane (w = beta_x = beta_y = 0), so the contact-patch normal force
+    is the radial force at the static deflection of the tire's share of the axle load."""
+    from sharedsteer.models.tires_mf import (
+        mf_lateral_force, mf_lateral_force_mirrored, mf_pure_slip, mf_pure_slip_mirrored, mf_radial_force,
+        mf_static_deflection,
+    )
+
+    mf = as_kernel(mf_tire)
+    n = float(settings.tires_per_axle)
+    mirror = bool(settings.mirror_axle)
+    trail = float(vehicle.front_axle_linear.mechanical_trail)
+    peak, shape, stiff = (float(settings.banking_force_peak), float(settings.banking_force_shape),
+                          float(settings.banking_force_stiffness))
+
+    def axle(alpha, fz_axle, front, ops):
+        w = bx = by = 0.0  # no cleats: the effective road is the road plane itself
+        r0 = mf.unloaded_radius
+        rho_s = mf_static_deflection.symbolic(fz_axle / n, 0.0, mf)[0]
+        rho = r0 - (r0 - rho_s - w) * ca.cos(by)
+        frad = mf_radial_force.symbolic(rho, bx, mf)[0]
+        fb = peak * frad * ca.sin(shape * ca.atan(stiff * bx))
+        fcn = ca.fmax(frad * ca.cos(bx) + fb * ca.sin(bx), 0.0)
+        if front:
+            fy, mz = (mf_pure_slip_mirrored if mirror else mf_pure_slip).symbolic(alpha, fcn, mf)
+            return n * fy, n * (mz - trail * fy)
+        fy = mf_lateral_force_mirrored.symbolic(alpha, fcn, mf)[0] if mirror else \
+            mf_lateral_force.symbolic(alpha, fcn, 0.0, mf)[0]
+        return n * fy, None
+
+    return axle
+
+
+def _functions(model: str, vehicle, settings, mf_tire=None):
     """CasADi functions of one estimator step: forces, front slip angle, bicycle derivatives.
 
     ``rf_forces(v, r, delta, cos_delta, sin_delta, u, cos_theta, cos_phi) -> (fyf, fyr, mzf)``,
@@ -100,6 +138,8 @@ def _functions(model: str, vehicle, settings):
     tire = linear_tire if model == "linear" else brush_tire
     tf = as_kernel(vehicle.front_axle_linear if model == "linear" else vehicle.front_axle_brush)
     tr = as_kernel(vehicle.rear_axle_linear if model == "linear" else vehicle.rear_axle_brush)
+    if model == "rigid_ring":
+        tire = _rigid_ring_axle(vehicle, settings, mf_tire)
     names = ("v", "r", "delta", "cos_delta", "sin_delta", "u", "theta", "cos_theta", "sin_theta",
              "cos_phi", "fyf", "fyr")
     s = {n: ca.SX.sym(n) for n in names}
@@ -109,14 +149,18 @@ def _functions(model: str, vehicle, settings):
     slip = _rebound(bicycle_slip_angles, **ops)
     loads = _rebound(bicycle_normal_loads, **ops)
     deriv = _rebound(bicycle_derivatives, **ops)
-    tire_f = _rebound(tire, **ops)
+    tire_f = _rebound(tire, **ops) if model != "rigid_ring" else None
     v, r, d, u = s["v"], s["r"], s["delta"], s["u"]
     a_f, a_r = slip(v, r, d, u, bp)
     fzf, fzr = loads(s["theta"], bp)
     fzf = fzf * s["cos_phi"]
     fzr = fzr * s["cos_phi"]
-    fyf, mzf, _t = tire_f(a_f, fzf, tf)
-    fyr, _m, _t2 = tire_f(a_r, fzr, tr)
+    if model == "rigid_ring":
+        fyf, mzf = tire(a_f, fzf, True, ops)
+        fyr, _m = tire(a_r, fzr, False, ops)
+    else:
+        fyf, mzf, _t = tire_f(a_f, fzf, tf)
+        fyr, _m, _t2 = tire_f(a_r, fzr, tr)
     vd, rd = deriv(v, r, d, u, s["theta"], s["fyf"], s["fyr"], bp)
 
     def fn(name, ins, outs):
@@ -146,7 +190,8 @@ _UNARY = {ca.OP_NEG: "-{0}", ca.OP_SQ: "{0} * {0}", ca.OP_TWICE: "2.0 * {0}",
           ca.OP_ASSIGN: "{0}", ca.OP_FABS: "fabs({0})", ca.OP_SQRT: "sqrt({0})",
           ca.OP_SIN: "sin({0})", ca.OP_COS: "cos({0})", ca.OP_TAN: "tan({0})",
           ca.OP_ATAN: "atan({0})", ca.OP_EXP: "exp({0})", ca.OP_LOG: "log({0})",
-          ca.OP_TANH: "tanh({0})", ca.OP_NOT: "({0} == 0.0 ? 1.0 : 0.0)"}
+          ca.OP_TANH: "tanh({0})", ca.OP_NOT: "({0} == 0.0 ? 1.0 : 0.0)",
+          ca.OP_SIGN: "({0} > 0.0 ? 1.0 : ({0} < 0.0 ? -1.0 : 0.0))"}
 LIBM_CALLS = ("atan2", "sin", "cos", "tan", "atan", "sqrt", "exp", "log", "tanh")
 
 
@@ -281,17 +326,20 @@ void rf_run(rf_state *s, long n, const double *restrict t, const double *restric
 """
 
 
-def c_source(model: str, *, vehicle="midsize_suv", settings=None) -> str:
-    """C99 source of the estimator step of ``model`` (``"linear"`` or ``"brush"``) for a vehicle.
+def c_source(model: str, *, vehicle="midsize_suv", settings=None, tire=None) -> str:
+    """C99 source of the estimator step of ``model`` (``"linear"``, ``"brush"`` or ``"rigid_ring"``).
 
     Parameters are compiled in as constants (no configuration at run time on the target).
+    ``rigid_ring`` is the RR estimator on a road without cleats (its Magic Formula tire of
+    ``tire``, default the TVD 205/60R15, and vertical model on the road plane; the enveloping over
+    cleats is not exported).
     """
-    from sharedsteer.rackforce.estimators import EstimatorSettings, resolve_vehicle
+    from sharedsteer.rackforce.estimators import EstimatorSettings, resolve_tire, resolve_vehicle
 
-    require_in("model for C export", model, ("linear", "brush"))
+    require_in("model for C export", model, ("linear", "brush", "rigid_ring"))
     veh = resolve_vehicle(vehicle)
     st = settings if settings is not None else EstimatorSettings()
-    funcs = _functions(model, veh, st)
+    funcs = _functions(model, veh, st, resolve_tire(tire))
     head = (f"/* sharedsteer rack force estimator ({model} tire, vehicle {veh.name}), C99.\n"
             f" * Generated by sharedsteer.rackforce.export_c; model equations from the CasADi\n"
             f" * variants of sharedsteer.models (spec eq. 4.3-4.11, 4.17). Only <math.h> needed.\n"

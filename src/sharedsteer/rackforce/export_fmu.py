@@ -1,4 +1,4 @@
-"""FMI 2.0 co-simulation FMU of the LT/BT rack force estimators: standard C, no Python at run time.
+"""FMI 2.0 co-simulation FMUs: the LT/BT/RR rack force estimators and the steering wheel, in standard C.
 
 The FMU wraps the C99 estimator step of :mod:`sharedsteer.rackforce.export_c` (the same model
 equations, generated from the CasADi variants of the model functions) in the FMI 2.0
@@ -16,7 +16,9 @@ angle), as the estimator's do: after ``fmi2SetReal`` of the inputs at a communic
 sample and advances the bicycle to ``t + h`` with the inputs held. A master that sets the inputs
 at each communication point, reads the outputs and steps therefore gets exactly the samples of
 :func:`sharedsteer.rackforce.estimate` on the same record (tested with fmpy to 1e-9). The vehicle
-is compiled in as constants at export (``--vehicle``).
+is compiled in as constants at export (``--vehicle``, and ``tire`` for RR). The RR FMU is the
+rigid-ring estimator on a road without cleats: its Magic Formula tire and vertical model on the
+road plane (the slopes are inputs); the enveloping over cleats is not in the C export.
 
 The FMI 2.0 types and function signatures used are written here from the FMI 2.0 standard
 (Modelica Association, *Functional Mock-up Interface for Model Exchange and Co-Simulation*,
@@ -35,7 +37,7 @@ from xml.sax.saxutils import quoteattr
 
 from sharedsteer.errors import InputError
 
-ESTIMATORS = {"lt": "linear", "bt": "brush"}
+ESTIMATORS = {"lt": "linear", "bt": "brush", "rr": "rigid_ring"}
 INPUTS = (("steering_angle", "rad", "road-wheel steering angle"), ("speed", "m/s", "forward speed"),
           ("lateral_slope", "rad", "lateral road slope, positive right side lower"),
           ("longitudinal_slope", "rad", "longitudinal road slope, positive uphill"))
@@ -213,25 +215,22 @@ RF_UNSUPPORTED(fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2
 
 
 def model_identifier(estimator: str) -> str:
-    """``sharedsteer_rackforce_lt`` or ``sharedsteer_rackforce_bt`` (the .so and C file name)."""
+    """``sharedsteer_rackforce_lt``, ``_bt`` or ``_rr`` (the .so and C file name)."""
     return f"sharedsteer_rackforce_{estimator}"
 
 
 def _check_estimator(estimator: str) -> str:
-    if estimator == "rr":
-        raise InputError("--estimator rr: the rigid ring estimator has no C export yet (only lt and bt do, "
-                         "sharedsteer.rackforce.export_c); use lt or bt, or the Python StreamingEstimator")
     if estimator not in ESTIMATORS:
-        raise InputError(f"--estimator must be lt or bt, got {estimator!r}")
+        raise InputError(f"--estimator must be lt, bt or rr, got {estimator!r}")
     return ESTIMATORS[estimator]
 
 
-def fmu_c_source(estimator: str, *, vehicle="midsize_suv", guid: str) -> str:
+def fmu_c_source(estimator: str, *, vehicle="midsize_suv", guid: str, tire=None) -> str:
     """The single C file of the FMU: the estimator of :func:`export_c.c_source` plus the FMI 2.0 wrapper."""
     from sharedsteer.rackforce.export_c import c_source
 
     model = _check_estimator(estimator)
-    return (c_source(model, vehicle=vehicle).replace("#include <math.h>", "#include <math.h>" + _FMI2_DECLARATIONS, 1)
+    return (c_source(model, vehicle=vehicle, tire=tire).replace("#include <math.h>", "#include <math.h>" + _FMI2_DECLARATIONS, 1)
             + _FMI2_WRAPPER.format(guid=guid))
 
 
@@ -258,7 +257,8 @@ def model_description(estimator: str, *, vehicle: str, guid: str) -> str:
 
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{mid}" guid="{guid}"
-  description={quoteattr(f"sharedsteer rack force estimator, {model} tire, vehicle {vehicle} (spec 4.3, eq. 4.17)")}
+  description={quoteattr(f"sharedsteer rack force estimator, {model} tire, vehicle {vehicle} (spec 4.3, eq. 4.17)"
+                         + ("; rigid ring on a road without cleats" if model == "rigid_ring" else ""))}
   generationTool="sharedsteer {__version__}" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="{mid}" canHandleVariableCommunicationStepSize="true"
     canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="false">
@@ -283,7 +283,7 @@ def model_description(estimator: str, *, vehicle: str, guid: str) -> str:
 """
 
 
-def build_fmu(estimator: str, out, *, vehicle: str = "midsize_suv", compiler: str = "cc",
+def build_fmu(estimator: str, out, *, vehicle: str = "midsize_suv", tire=None, compiler: str = "cc",
               flags=("-std=c99", "-O2", "-Wall", "-pedantic", "-fvisibility=hidden")) -> Path:
     """Write ``out`` (an ``.fmu``): model description, C source, linux64 binary built with ``compiler``.
 
@@ -296,8 +296,8 @@ def build_fmu(estimator: str, out, *, vehicle: str = "midsize_suv", compiler: st
 
     _check_estimator(estimator)
     veh = resolve_vehicle(vehicle)
-    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"sharedsteer/rackforce/{estimator}/{veh.name}")) + "}"
-    return _package(out, model_identifier(estimator), fmu_c_source(estimator, vehicle=veh.name, guid=guid),
+    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"sharedsteer/rackforce/{estimator}/{veh.name}/{tire}")) + "}"
+    return _package(out, model_identifier(estimator), fmu_c_source(estimator, vehicle=veh.name, guid=guid, tire=tire),
                     model_description(estimator, vehicle=veh.name, guid=guid), compiler, flags)
 
 
