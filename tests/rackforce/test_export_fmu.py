@@ -192,3 +192,23 @@ def build_fmu_steering(tmp_path):
     path = build_steering_fmu(tmp_path / "steering.fmu")
     assert validate_fmu(str(path)) == []
     return path
+
+
+def test_rr_fmu_with_a_pac2002_tire_file(tmp_path, capsys):
+    from pathlib import Path
+
+    from sharedsteer.cli.main import main
+
+    tir = Path(__file__).parent / "data" / "pac2002_tvd.tir"
+    assert main(["export", "fmu", "--model", "rackforce", "--estimator", "bt", "--tire", str(tir),
+                 "--out", str(tmp_path / "x.fmu")]) == 2
+    assert "--tire applies to --estimator rr only" in capsys.readouterr().err
+    assert main(["export", "fmu", "--model", "rackforce", "--estimator", "rr", "--tire", str(tir),
+                 "--out", str(tmp_path / "rr52.fmu")]) == 0
+    t = np.arange(400) * 0.004
+    delta = 0.04 * np.sin(2 * np.pi * 0.5 * t)
+    u, theta, phi = np.full(t.size, 9.0), np.full(t.size, 0.08), np.zeros(t.size)
+    ys = _simulate(tmp_path / "rr52.fmu", t, (delta, u, theta, phi))
+    ref = estimate("rigid_ring", {"time": t, "steering_angle": delta, "speed": u, "lateral_slope": theta},
+                   tire=str(tir))
+    assert np.max(np.abs(ys[:, 0] - ref["rack_force"])) <= 1e-9 * np.ptp(ref["rack_force"])
