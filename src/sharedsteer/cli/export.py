@@ -1,0 +1,52 @@
+"""``sharedsteer export fmu``: FMI 2.0 co-simulation FMUs of the models (docs/rack-force.md)."""
+
+from __future__ import annotations
+
+from sharedsteer.cli._common import print_json
+from sharedsteer.errors import InputError
+
+
+def _fmu(args) -> int:
+    from sharedsteer.rackforce.export_fmu import STEERING_ID, build_fmu, build_steering_fmu, model_identifier
+
+    if args.model == "steering":
+        if args.estimator is not None:
+            raise InputError("--estimator applies to --model rackforce only; drop it for --model steering")
+        path = build_steering_fmu(args.out, compiler=args.cc)
+        summary = {"fmu": str(path), "model": "steering", "fmi": "2.0 co-simulation", "model_identifier": STEERING_ID,
+                   "platforms": ["linux64", "sources"]}
+    else:
+        estimator = args.estimator or "bt"
+        if args.tire and estimator != "rr":
+            raise InputError("--tire applies to --estimator rr only (lt and bt have no Magic Formula tire)")
+        path = build_fmu(estimator, args.out, vehicle=args.vehicle, tire=args.tire, compiler=args.cc)
+        summary = {"fmu": str(path), "model": args.model, "estimator": estimator, "vehicle": args.vehicle,
+                   "fmi": "2.0 co-simulation", "model_identifier": model_identifier(estimator),
+                   "platforms": ["linux64", "sources"]}
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"wrote {path} (FMI 2.0 co-simulation, {summary['model_identifier']})")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("export", help="export models for other tools (FMI 2.0 FMU)")
+    s = p.add_subparsers(dest="export_command", metavar="FORMAT", required=True)
+    q = s.add_parser("fmu", help="an FMI 2.0 co-simulation FMU in standard C (no Python at run time)",
+                     description="Write an FMI 2.0 co-simulation FMU: modelDescription.xml, the C source in "
+                     "sources/ and binaries/linux64/*.so built with the system C compiler. Inputs "
+                     "steering_angle (rad), speed (m/s), lateral_slope (rad), longitudinal_slope (rad); "
+                     "outputs rack_force (N) and the estimator's other outputs (docs/rack-force.md).")
+    q.add_argument("--model", required=True, choices=("rackforce", "steering"),
+                   help="rackforce: a rack force estimator; steering: the steering wheel with arm and "
+                   "automation impedances and the torque laws of both chapters (gains as parameters)")
+    q.add_argument("--estimator", default=None, choices=("lt", "bt", "rr"),
+                   help="with --model rackforce: lt (linear tire), bt (brush tire, default) or rr (rigid ring with "
+                   "the Magic Formula tire, on a road without cleats)")
+    q.add_argument("--tire", default=None, help="with --estimator rr: .tir file or shipped name (default TVD 205/60R15)")
+    q.add_argument("--vehicle", default="midsize_suv", help="vehicle set compiled in (default midsize_suv)")
+    q.add_argument("--out", required=True, help="the .fmu file to write")
+    q.add_argument("--cc", default="cc", help="C compiler (default cc)")
+    q.add_argument("--json", action="store_true", help="print a JSON summary")
+    q.set_defaults(func=_fmu)
