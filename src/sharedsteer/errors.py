@@ -88,3 +88,81 @@ def reject_unknown(name: str, given: Mapping[str, Any], known: Iterable[str]) ->
 
 def _u(unit: str) -> str:
     return f" (in {unit})" if unit else ""
+
+
+MEMORY_BUDGET_BYTES = 2 ** 30
+"""Largest memory (bytes) one command may plan to allocate for its arrays before it starts: 1 GiB,
+chosen (a quarter of a small laptop's memory; the project's own runs need < 100 MB)."""
+
+
+def require_budget(what: str, samples: float, bytes_per_sample: float, fix: str, *,
+                   samples_per_second: float | None = None,
+                   budget_bytes: float = MEMORY_BUDGET_BYTES) -> None:
+    """Refuse a computation whose arrays would not fit in ``budget_bytes``, before it starts.
+
+    Parameters
+    ----------
+    what
+        What is computed and from which options, e.g. ``"dyad simulate --duration 1e9 --dt 1e-9"``.
+    samples
+        Number of samples the computation stores (may be huge or infinite).
+    bytes_per_sample
+        Bytes stored per sample (all arrays together).
+    fix
+        What the user can change, e.g. ``"raise --dt or shorten --duration"``.
+    samples_per_second
+        Throughput, if known, to add a time estimate to the message.
+
+    Raises
+    ------
+    InputError
+        Naming the estimate (samples, memory and, with ``samples_per_second``, time) and the limit.
+    """
+    samples = float(samples)
+    need = samples * float(bytes_per_sample)
+    if math.isfinite(need) and need <= budget_bytes:
+        return
+    when = ""
+    if samples_per_second:
+        when = f" and about {_duration(samples / samples_per_second)}"
+    raise InputError(f"{what} would store {samples:.3g} samples, about {_bytes(need)} of memory{when}; "
+                     f"the limit is {_bytes(budget_bytes)}: {fix}")
+
+
+def _bytes(n: float) -> str:
+    if not math.isfinite(n):
+        return "unbounded"
+    for unit, size in (("TiB", 2 ** 40), ("GiB", 2 ** 30), ("MiB", 2 ** 20), ("KiB", 2 ** 10)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n:.0f} B"
+
+
+def _duration(s: float) -> str:
+    if not math.isfinite(s):
+        return "forever"
+    for unit, size in (("years", 3.15576e7), ("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if s >= size:
+            return f"{s / size:.3g} {unit}"
+    return f"{s:.3g} s"
+
+
+def require_type(where: str, value: Any, kind: type | tuple[type, ...], expected: str) -> None:
+    """Raise :class:`InputError` unless ``value`` is an instance of ``kind`` (``bool`` is never a number).
+
+    ``expected`` says what was wanted in the user's words (``"a table"``, ``"an array of tables"``).
+    """
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    is_bool = isinstance(value, bool)
+    if not isinstance(value, kinds) or (is_bool and bool not in kinds):
+        raise InputError(f"{where} must be {expected}, got {_kind(value)} {_short(value)}")
+
+
+def _kind(value: Any) -> str:
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array",
+            dict: "a table"}.get(type(value), type(value).__name__)
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."

@@ -632,6 +632,18 @@ def glmm_loglik(data, formula: str, group: str, params: Sequence[float], sigma: 
     return _GlmmObjective(design.X, y, n, gidx, G, n_quadrature).loglik(beta, float(sigma))
 
 
+def _numeric_column(frame, column: str, role: str) -> np.ndarray:
+    """``frame[column]`` as finite floats, or an InputError naming the first bad row."""
+    import pandas as pd
+
+    values = pd.to_numeric(frame[column], errors="coerce").to_numpy(dtype=float)
+    if np.any(~np.isfinite(values)):
+        row = int(np.flatnonzero(~np.isfinite(values))[0])
+        raise InputError(f"{role} column {column!r} must be numeric; data row {row + 1} has "
+                         f"{frame[column].iloc[row]!r}")
+    return values
+
+
 def _check_quadrature(n_quadrature):
     if not isinstance(n_quadrature, (int, np.integer)) or not 1 <= n_quadrature <= MAX_QUADRATURE:
         raise InputError(f"n_quadrature must be an integer 1..{MAX_QUADRATURE} (1 = Laplace), got {n_quadrature!r}")
@@ -644,7 +656,7 @@ def _glmm_inputs(data, formula, group, trials, levels, factors):
     design = _build_design(data, formula, levels=levels, factors=factors, extra=extra)
     y = design.y
     if trials:
-        n = design.frame[trials].to_numpy(dtype=float)
+        n = _numeric_column(design.frame, trials, "trials")
         if np.any(n < 1) or np.any(n != np.round(n)):
             raise InputError(f"trials column {trials!r} must hold positive integers")
         if np.any(y < 0) or np.any(y > n) or np.any(y != np.round(y)):
@@ -929,7 +941,7 @@ def fit_poisson(data, formula: str, *, exposure: str | None = None,
         raise InputError(f"response {design.response!r} must be a non-negative integer count; data row {i + 1} has {y[i]!r}")
     offset = None
     if exposure:
-        e = design.frame[exposure].to_numpy(dtype=float)
+        e = _numeric_column(design.frame, exposure, "exposure")
         if np.any(e <= 0):
             raise InputError(f"exposure column {exposure!r} must be > 0 (obstacles encountered)")
         offset = np.log(e)

@@ -13,7 +13,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from sharedsteer.cli._common import print_json, read_csv
+from sharedsteer.cli._common import existing_file, finite_float, integer, positive_float, print_json, read_csv
 from sharedsteer.errors import InputError
 
 TRAJECTORY_OPTIONAL = ("heading", "steering_angle", "automation_setpoint", "automation_engaged", "take_over_request", "button")
@@ -26,22 +26,23 @@ def register(subparsers) -> None:
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
     m = sub.add_parser("metrics", help="per-obstacle metrics of one run (spec 2.2.5, 3.2.7)")
-    m.add_argument("--trajectory", required=True, help="CSV with time (s), x, y (m) [+ steering_angle, "
+    m.add_argument("--trajectory", required=True, type=existing_file, help="CSV with time (s), x, y (m) [+ steering_angle, "
                    "automation_setpoint (rad), automation_engaged, take_over_request, button (0/1)] or a .parquet run log")
-    m.add_argument("--centerline", required=True, help="CSV with ordered x, y (m) of the road centerline")
-    m.add_argument("--obstacles", required=True, help="CSV with x, y, radius or x, y, semi_axis_along, "
+    m.add_argument("--centerline", required=True, type=existing_file, help="CSV with ordered x, y (m) of the road centerline")
+    m.add_argument("--obstacles", required=True, type=existing_file, help="CSV with x, y, radius or x, y, semi_axis_along, "
                    "semi_axis_across (m) [+ automation_behaviour: intended|idle|adversarial|manual]")
-    m.add_argument("--vehicle-length", type=float, help="ego vehicle length (m) for the expanded obstacle boundary")
-    m.add_argument("--vehicle-width", type=float, help="ego vehicle width (m) for the expanded obstacle boundary")
+    m.add_argument("--vehicle-length", type=positive_float("m"), help="ego vehicle length (m) for the expanded obstacle boundary")
+    m.add_argument("--vehicle-width", type=positive_float("m"), help="ego vehicle width (m) for the expanded obstacle boundary")
     m.add_argument("--expansion", default="semi_axes", choices=("semi_axes", "any_heading", "aligned", "footprint"),
                    help="obstacle boundary expansion by the vehicle for hits (default semi_axes, as spec Fig. 3.6; "
                         "footprint = exact rectangle overlap, needs a heading column)")
-    m.add_argument("--lane-offset", type=float, default=0.0,
+    m.add_argument("--lane-offset", type=finite_float, default=0.0,
                    help="offset of the driving-lane center from the centerline (m, left positive; "
                         "-2 for the right lane of the Chapter 3 road); reference of Peak Excursion")
     m.add_argument("--scheme", help="Table 3.1 scheme for the driver setpoint and torque: "
                    "coupled_high, coupled_low, decoupled or manual (default: the log's scheme if it is one)")
-    m.add_argument("--cutoff-hz", type=float, default=5.0, help="derivative filter of the interaction inverse (Hz)")
+    m.add_argument("--cutoff-hz", type=positive_float("Hz"), default=5.0,
+                   help="derivative filter of the interaction inverse (Hz, > 0 and below the Nyquist frequency)")
     m.add_argument("--json", action="store_true", help="print JSON")
     m.set_defaults(func=_metrics)
 
@@ -50,12 +51,12 @@ def register(subparsers) -> None:
                            ("poisson", "Poisson regression of counts"),
                            ("anova", "univariate ANOVA, Type III sums of squares")):
         s = sub.add_parser(name, help=helptext)
-        s.add_argument("--data", required=True, help="CSV, one row per observation")
+        s.add_argument("--data", required=True, type=existing_file, help="CSV, one row per observation")
         s.add_argument("--formula", required=True, help='e.g. "hit ~ scheme * fault"')
         if name in ("glmm", "lmm"):
             s.add_argument("--group", required=True, help="column of the random intercept (participant)")
         if name == "glmm":
-            s.add_argument("--nagq", type=int, default=1, help="quadrature nodes, 1 = Laplace (default), up to 25")
+            s.add_argument("--nagq", type=integer(1, 25), default=1, help="quadrature nodes, 1 = Laplace (default), up to 25")
             s.add_argument("--trials", help="column with the number of trials when the response counts successes")
         if name == "lmm":
             s.add_argument("--ml", action="store_true", help="maximum likelihood instead of REML")
@@ -65,7 +66,7 @@ def register(subparsers) -> None:
         s.set_defaults(func=_model, model=name)
 
     r = sub.add_parser("ratings", help="ANOVA and Bonferroni post-hoc of the four survey items (spec 3.2.7)")
-    r.add_argument("--data", required=True, help="CSV: participant, scheme, driving_satisfaction, "
+    r.add_argument("--data", required=True, type=existing_file, help="CSV: participant, scheme, driving_satisfaction, "
                    "trust_in_automation, awareness_of_automation, perceived_control (1..5)")
     r.add_argument("--factor", default="scheme", help="between-participant factor column (default scheme)")
     r.add_argument("--levels", action="append", default=[], metavar="FACTOR=A,B,...", help="level order")

@@ -10,7 +10,7 @@
 
 from __future__ import annotations
 
-from sharedsteer.cli._common import print_json
+from sharedsteer.cli._common import nonnegative_int, positive_float, print_json, seed
 from sharedsteer.errors import require_positive
 
 
@@ -108,16 +108,18 @@ def register(sub) -> None:
                        description=__doc__.splitlines()[0])
     s = p.add_subparsers(dest="automation_command", metavar="ACTION")
     q = s.add_parser("nmpc", help="Chapter 2 track with the NMPC (ideal wheel servo); JSON to stdout")
-    q.add_argument("--duration", type=float, default=90.0, help="run length in s (default 90)")
-    q.add_argument("--seed", type=int, default=1, help="obstacle schedule seed (default 1)")
-    q.add_argument("--missed", type=int, nargs="*", metavar="INDEX",
+    q.add_argument("--duration", type=positive_float("s", high=3600.0), default=90.0,
+                   help="run length in s, (0, 3600] (default 90)")
+    q.add_argument("--seed", type=seed, default=1, help="obstacle schedule seed (default 1)")
+    q.add_argument("--missed", type=nonnegative_int(), nargs="*", metavar="INDEX",
                    help="obstacles (0-based) not passed to the automation (Automation Fault)")
     q.add_argument("--solver", choices=("rti", "ipopt"), default="rti", help="replan method (default rti)")
     q.set_defaults(func=_nmpc)
     e = s.add_parser("evasion", help="one Chapter 3 pure-pursuit evasion; JSON to stdout")
     e.add_argument("--fault", choices=("none", "idle", "adversarial"), default="none")
-    e.add_argument("--ttc", type=float, default=1.0, help="time-to-collision when the obstacle stops (s)")
-    e.add_argument("--duration", type=float, default=10.0, help="run length in s (default 10)")
+    e.add_argument("--ttc", type=positive_float("s", high=60.0), default=1.0, help="time-to-collision when the obstacle stops (s)")
+    e.add_argument("--duration", type=positive_float("s", high=3600.0), default=10.0,
+                   help="run length in s, (0, 3600] (default 10)")
     e.set_defaults(func=_evasion)
     w = s.add_parser("evasion-path", help="write the reference evasion path (CSV: distance,offset in m)")
     w.add_argument("--out", required=True, help="output CSV path")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from sharedsteer.cli._common import print_json
+from sharedsteer.cli._common import integer, ipv4_host, port, positive_float, print_json, seed
 
 
 def set_realtime_priority(enabled: bool) -> str:
@@ -92,24 +92,26 @@ def register(sub) -> None:
                         "force-feedback wheel; keyboard: arrow keys / gamepad in the browser (needs --ui-port)")
     p.add_argument("--scenario", default="ch2", help="ch2, ch3 or a scenario TOML file (default: ch2)")
     p.add_argument("--out", required=True, help="run log (.parquet)")
-    p.add_argument("--duration", type=float, default=None, help="seconds (default: the scenario's)")
-    p.add_argument("--seed", type=int, default=0, help="obstacle draw seed (default: 0)")
-    p.add_argument("--rig-port", type=int, default=28600, help="UDP port for --wheel udp (default: 28600)")
+    p.add_argument("--duration", type=positive_float("s"), default=None, help="seconds (default: the scenario's)")
+    p.add_argument("--seed", type=seed, default=0, help="obstacle draw seed (default: 0)")
+    p.add_argument("--rig-port", type=port, default=28600, help="UDP port for --wheel udp, 1..65535 (default: 28600)")
     p.add_argument("--device", default=None, help="evdev device path, e.g. /dev/input/event5 (default: the first "
                                                   "wheel with force feedback)")
-    p.add_argument("--evdev-range-deg", type=float, default=900.0, help="evdev wheel lock-to-lock rotation "
+    p.add_argument("--evdev-range-deg", type=positive_float("deg", high=3600.0), default=900.0, help="evdev wheel lock-to-lock rotation "
                                                                          "in degrees (default: 900)")
-    p.add_argument("--evdev-max-torque", type=float, default=2.2, help="evdev wheel torque at full force-feedback "
+    p.add_argument("--evdev-max-torque", type=positive_float("N m"), default=2.2, help="evdev wheel torque at full force-feedback "
                                                                        "level, N m (default: 2.2)")
-    p.add_argument("--evdev-torque-limit", type=float, default=None, help="clip evdev torque commands, N m "
+    p.add_argument("--evdev-torque-limit", type=positive_float("N m"), default=None, help="clip evdev torque commands, N m "
                                                                           "(default: the max torque)")
     p.add_argument("--evdev-invert", action="store_true", help="the evdev axis grows to the left")
-    p.add_argument("--device-timeout", type=float, default=10.0, help="seconds to wait for the rig (default: 10)")
-    p.add_argument("--ui-port", type=int, default=None, help="serve the browser UI on this port (default: none)")
-    p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1; others need --token)")
+    p.add_argument("--device-timeout", type=positive_float("s"), default=10.0, help="seconds to wait for the rig (default: 10)")
+    p.add_argument("--ui-port", type=port, default=None, help="serve the browser UI on this port, 1..65535 (default: none)")
+    p.add_argument("--host", type=ipv4_host, default="127.0.0.1",
+                   help="IPv4 address or host name to bind, resolved once at start (default: 127.0.0.1; others "
+                        "need --token)")
     p.add_argument("--token", default=None, help="access token, required to bind a non-loopback address")
-    p.add_argument("--storm-misses", type=int, default=50,
-                   help="deadline misses within one second that trigger the safe state (default: 50)")
+    p.add_argument("--storm-misses", type=integer(1, 1000), default=50,
+                   help="deadline misses within one second that trigger the safe state, 1..1000 (default: 50)")
     p.add_argument("--wait-for-operator", action="store_true", help="start the run from the operator page")
     p.add_argument("--realtime-priority", action="store_true", help="ask for SCHED_FIFO scheduling")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from sharedsteer.cli._common import read_csv
+from sharedsteer.cli._common import existing_file, nonnegative_float, positive_float, read_csv
 from sharedsteer.errors import InputError, require_positive
 
 _INPUT_COLUMNS = ("time", "steering_angle", "automation_setpoint")
@@ -77,22 +77,22 @@ def register(sub) -> None:
         "steering_angle (rad, positive left), automation_setpoint (rad). Output CSV: those "
         "columns plus driver_setpoint (rad), driver_torque (N m), automation_torque (N m).",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    e.add_argument("--input", required=True, metavar="IN.csv", help="input steering log (CSV)")
+    e.add_argument("--input", required=True, type=existing_file, metavar="IN.csv", help="input steering log (CSV)")
     e.add_argument("--out", required=True, metavar="OUT.csv", help="output CSV")
     e.add_argument("--scheme", choices=_SCHEMES, default=None,
                    help="take omitted impedances from spec Table 3.1 for this evasion scheme "
                    "(inertia 0.142 kg m^2, centering stiffness 1.98 N m/rad)")
-    e.add_argument("--automation-impedance", type=float, metavar="K_A", default=None,
+    e.add_argument("--automation-impedance", type=nonnegative_float("N m/rad"), metavar="K_A", default=None,
                    help="automation impedance K_A in N m/rad (Table 3.1: 18.46 coupled high, "
                    "5.96 coupled low and decoupled, 0 manual)")
-    e.add_argument("--arm-stiffness", type=float, metavar="K_H", default=None,
+    e.add_argument("--arm-stiffness", type=nonnegative_float("N m/rad"), metavar="K_H", default=None,
                    help="driver arm stiffness K_H in N m/rad (Table 3.1: 22, 14, 14, 3.8)")
-    e.add_argument("--arm-damping", type=float, metavar="B_H", default=None,
+    e.add_argument("--arm-damping", type=nonnegative_float("N m s/rad"), metavar="B_H", default=None,
                    help="driver arm damping B_H in N m s/rad (Table 3.1: 1.0, 0.725, 0.725, 0.56)")
-    e.add_argument("--inertia", type=float, metavar="J", default=None,
+    e.add_argument("--inertia", type=nonnegative_float("kg m^2"), metavar="J", default=None,
                    help="wheel plus arm inertia J = J_S + J_H in kg m^2 (spec: 0.048 + 0.094 = 0.142)")
-    e.add_argument("--centering-stiffness", type=float, metavar="K_C", default=None,
+    e.add_argument("--centering-stiffness", type=nonnegative_float("N m/rad"), metavar="K_C", default=None,
                    help="self-centering stiffness K_C in N m/rad (spec: 1.98)")
-    e.add_argument("--cutoff-hz", type=float, default=5.0, metavar="HZ",
+    e.add_argument("--cutoff-hz", type=positive_float("Hz"), default=5.0, metavar="HZ",
                    help="cutoff of the derivative low-pass filter in Hz (default 5, as in spec 3.2.5)")
     e.set_defaults(func=_estimate)

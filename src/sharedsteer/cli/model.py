@@ -8,10 +8,19 @@ from __future__ import annotations
 
 import math
 
-from sharedsteer.cli._common import print_json
+from sharedsteer.cli._common import positive_float, print_json, real
 from sharedsteer.errors import InputError, require_finite, require_positive
 
 _TIRE_MODELS = ("linear", "brush", "magic")
+
+# Option ranges (chosen; docs/cli.md). Angles are bounded by a quarter turn, where the models'
+# tangents diverge; the bicycle's speed by 0.1 m/s (its slip angles divide by the speed) and
+# 100 m/s (360 km/h); its road-wheel angle by 0.7 rad (40 deg), beyond the lock of road vehicles
+# and far outside the small-angle range of the linear-tire model; the tire load by 1e6 N (100 t).
+HALF_PI = real("rad", low=-math.pi / 2, high=math.pi / 2, low_open=True, high_open=True)
+SPEED = real("m/s", low=0.1, high=100.0)
+ROAD_WHEEL_ANGLE = real("rad", low=-0.7, high=0.7)
+FZ = real("N", low=0.0, high=1e6)
 
 
 def _overrides(pairs) -> dict[str, float]:
@@ -25,6 +34,14 @@ def _overrides(pairs) -> dict[str, float]:
         except ValueError:
             raise InputError(f"--set {name}: value must be a number, got {value!r}") from None
     return out
+
+
+def _require_finite_result(values: dict) -> None:
+    """Refuse to print a result that overflowed (parameters given with --set far out of range)."""
+    bad = [k for k, v in values.items() if not math.isfinite(float(v))]
+    if bad:
+        raise InputError(f"the result {', '.join(bad)} is not finite: the inputs are outside the model's range; "
+                         f"check the --set values")
 
 
 def _apply(p, overrides):
@@ -84,6 +101,7 @@ def _tire(args) -> int:
     fn = {"linear": tires.linear_tire, "brush": tires.brush_tire,
           "magic": tires.magic_formula_tire}[args.model]
     fy, mz, trail = fn(float(args.alpha), float(args.fz), p)
+    _require_finite_result({"fy": fy, "mz": mz, "trail": trail})
     out = {"model": args.model, "alpha": args.alpha, "fz": args.fz, "fy": fy, "mz": mz,
            "trail": trail, "units": {"alpha": "rad", "fz": "N", "fy": "N", "mz": "N m",
                                      "trail": "m"},
@@ -99,6 +117,8 @@ def _tire(args) -> int:
 
 
 def _bicycle(args) -> int:
+    import numpy as np
+
     from sharedsteer.models.vehicle import bicycle_steady_state, understeer_gradient
     from sharedsteer.models.vehicles import get_vehicle
 
@@ -110,7 +130,11 @@ def _bicycle(args) -> int:
     v = get_vehicle(args.vehicle)
     overrides = _overrides(args.set)
     p = _apply(v.bicycle, overrides)
-    lateral_speed, yaw_rate = bicycle_steady_state(args.speed, args.steer, args.slope, p)
+    try:
+        lateral_speed, yaw_rate = bicycle_steady_state(args.speed, args.steer, args.slope, p)
+    except np.linalg.LinAlgError:
+        raise InputError("the bicycle's state matrix is singular for these parameters; check the --set values") from None
+    _require_finite_result({"lateral_speed": lateral_speed, "yaw_rate": yaw_rate})
     out = {"vehicle": v.name, "speed": args.speed, "road_wheel_angle": args.steer,
            "lateral_slope": args.slope, "lateral_speed": lateral_speed, "yaw_rate": yaw_rate,
            "understeer_gradient": understeer_gradient(p),
@@ -147,11 +171,11 @@ def register(sub) -> None:
     t.add_argument("--model", required=True, choices=_TIRE_MODELS,
                    help="linear (LT, eq. 4.6-4.8), brush (BT, eq. 4.9-4.11) or magic "
                    "(pure-slip Magic Formula with a brush-type trail)")
-    t.add_argument("--fz", required=True, type=float, metavar="NEWTONS",
-                   help="normal load in N (>= 0)")
-    t.add_argument("--alpha", required=True, type=float, metavar="RADIANS",
+    t.add_argument("--fz", required=True, type=FZ, metavar="NEWTONS",
+                   help="normal load in N (0 to 1e6)")
+    t.add_argument("--alpha", required=True, type=HALF_PI, metavar="RADIANS",
                    help="slip angle in rad (|alpha| < pi/2; 0.0873 rad = 5 deg)")
-    t.add_argument("--mu", type=float, default=None, metavar="MU",
+    t.add_argument("--mu", type=positive_float("-", high=10.0), default=None, metavar="MU",
                    help="friction coefficient (-) for linear and brush (default 1, spec 4.3); for "
                    "magic the peak-friction scale LMUY (1 = the tire as fitted)")
     t.add_argument("--vehicle", default=None, metavar="NAME",
@@ -169,12 +193,12 @@ def register(sub) -> None:
         description="Steady lateral speed and yaw rate of the 2-DOF bicycle with linear tires "
         "(spec eq. 4.3-4.6), x = -A^-1 B u with u = (road-wheel angle, sin(slope)).",
 )
-    b.add_argument("--speed", required=True, type=float, metavar="M_PER_S",
-                   help="constant forward speed in m/s (> 0; 10 m/s = 36 km/h)")
-    b.add_argument("--steer", required=True, type=float, metavar="RADIANS",
+    b.add_argument("--speed", required=True, type=SPEED, metavar="M_PER_S",
+                   help="constant forward speed in m/s (0.1 to 100; 10 m/s = 36 km/h)")
+    b.add_argument("--steer", required=True, type=ROAD_WHEEL_ANGLE, metavar="RADIANS",
                    help="road-wheel angle delta in rad, positive left (steering-wheel angle / "
-                   "steering ratio)")
-    b.add_argument("--slope", type=float, default=0.0, metavar="RADIANS",
+                   "steering ratio; |delta| <= 0.7 rad)")
+    b.add_argument("--slope", type=HALF_PI, default=0.0, metavar="RADIANS",
                    help="lateral road slope theta in rad (default 0; positive: right side lower, "
                    "docs/conventions.md; 11 deg = 0.192 rad)")
     b.add_argument("--vehicle", default="midsize_suv", metavar="NAME",

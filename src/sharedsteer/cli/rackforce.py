@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sharedsteer.cli._common import print_json, read_csv
+from sharedsteer.cli._common import existing_file, positive_float, print_json, read_csv
 from sharedsteer.errors import InputError
 
 _MODELS = ("linear", "brush", "rigid_ring")
@@ -27,11 +27,12 @@ def register(subparsers) -> None:
 
     def common(q):
         q.add_argument("--model", required=True, choices=_MODELS, help="tire model of the estimator")
-        q.add_argument("--input", required=True, help="CSV with time (s), steering_angle (road wheel, "
+        q.add_argument("--input", required=True, type=existing_file, help="CSV with time (s), steering_angle (road wheel, "
                        "rad), speed (m/s), lateral_slope (rad); optional longitudinal_slope (rad), "
                        "station (m, front axle)")
         q.add_argument("--out", required=True, help="output CSV (inputs repeated, estimates added)")
-        q.add_argument("--cleats", help="CSV with station (m), height (m), length (m), angle (rad)")
+        q.add_argument("--cleats", type=existing_file,
+                       help="CSV with station (m), height (m), length (m), angle (rad); rigid_ring only")
         q.add_argument("--vehicle", default="midsize_suv", help="vehicle set (default midsize_suv)")
         q.add_argument("--tire", help=".tir file for the rigid ring model (default: TVD 205/60R15)")
         q.add_argument("--json", action="store_true", help="print a JSON summary")
@@ -44,7 +45,7 @@ def register(subparsers) -> None:
     q.set_defaults(func=_decompose)
 
     q = sub.add_parser("compare", help="NRMSE (eq. 4.21, percent) of estimates against a reference")
-    q.add_argument("--input", required=True, nargs="+", help="one or more CSV files")
+    q.add_argument("--input", required=True, nargs="+", type=existing_file, help="one or more CSV files")
     q.add_argument("--reference", required=True, help="column of the reference (e.g. measured) rack force")
     q.add_argument("--estimates", required=True, help="comma-separated estimate columns")
     q.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -58,7 +59,7 @@ def register(subparsers) -> None:
     q.set_defaults(func=_replica)
 
     q = sub.add_parser("compensate", help="targeted compensation torque from a decomposed CSV (4.3.5, 6.3.4)")
-    q.add_argument("--input", required=True, help="CSV written by 'rackforce decompose'")
+    q.add_argument("--input", required=True, type=existing_file, help="CSV written by 'rackforce decompose'")
     q.add_argument("--out", required=True)
     q.add_argument("--preset", default="comfort", help="gain preset (see docs/rack-force.md)")
     q.add_argument("--vehicle", default="midsize_suv")
@@ -71,12 +72,13 @@ def register(subparsers) -> None:
     q.set_defaults(func=_export_c)
 
     q = sub.add_parser("from-can", help="convert a CAN log (BLF, ASC, CSV) to estimator input CSV")
-    q.add_argument("--log", required=True, help="CAN log file (.blf, .asc or python-can .csv)")
-    q.add_argument("--dbc", required=True, help="DBC file decoding the frames")
-    q.add_argument("--mapping", required=True, help="JSON mapping signals to columns (docs/rack-force.md)")
+    q.add_argument("--log", required=True, type=existing_file, help="CAN log file (.blf, .asc or python-can .csv)")
+    q.add_argument("--dbc", required=True, type=existing_file, help="DBC file decoding the frames")
+    q.add_argument("--mapping", required=True, type=existing_file, help="JSON mapping signals to columns (docs/rack-force.md)")
     q.add_argument("--out", required=True, help="estimator input CSV")
     q.add_argument("--cleats-out", help="write cleat onsets detected from acceleration impulses")
-    q.add_argument("--rate", type=float, default=250.0, help="output sample rate (Hz), default 250")
+    q.add_argument("--rate", type=positive_float("Hz", high=1e5), default=250.0,
+                   help="output sample rate (Hz), (0, 1e5], default 250")
     q.set_defaults(func=_from_can)
 
 
@@ -96,6 +98,11 @@ def read_cleats(path):
 
 
 def _options(args):
+    if args.cleats and args.model != "rigid_ring":
+        # the LT and BT estimators have a point contact (spec 4.3.1-4.3.2): cleats would be ignored
+        raise InputError(f"--cleats acts only on --model rigid_ring (the road enveloping of spec 4.3.3); the "
+                         f"{args.model} estimator has a point contact and would ignore {args.cleats}: drop "
+                         f"--cleats or use --model rigid_ring")
     return dict(vehicle=args.vehicle, tire=args.tire,
                 cleats=read_cleats(args.cleats) if args.cleats else None)
 

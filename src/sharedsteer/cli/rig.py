@@ -2,18 +2,29 @@
 
 from __future__ import annotations
 
-from sharedsteer.cli._common import print_json
+from sharedsteer.cli._common import ipv4_host, nonnegative_float, port, positive_float, print_json, real
+
+
+# chosen: the setpoint sine may swing the wheel up to +-8 rad (a 900 deg wheel turns +-7.85 rad);
+# its frequency up to 500 Hz, the Nyquist frequency of the 1 kHz wheel loop
+AMPLITUDE = real("rad", low=-8.0, high=8.0)
 
 
 def _floats(text: str, what: str) -> tuple[float, ...]:
+    import math
+
     from sharedsteer.errors import InputError
 
     if not text:
         return ()
     try:
-        return tuple(float(v) for v in text.split(","))
+        values = tuple(float(v) for v in text.split(","))
     except ValueError:
         raise InputError(f"{what} must be comma-separated seconds, e.g. 5,12.5; got {text!r}") from None
+    bad = [v for v in values if not (math.isfinite(v) and v >= 0)]
+    if bad:
+        raise InputError(f"{what} must be comma-separated times >= 0 s, e.g. 5,12.5; got {bad[0]} in {text!r}")
+    return values
 
 
 def _emulate(args) -> int:
@@ -58,18 +69,22 @@ def register(sub) -> None:
                     "return spring, 66 N m motor) held by a synthetic driver arm, streaming wheel packets "
                     "to the simulator at 1 kHz and applying its torque packets; zero torque 50 ms after "
                     "the last one. Byte layout: docs/simulator.md.")
-    p.add_argument("--port", type=int, required=True, help="the simulator's UDP port (sharedsteer drive --rig-port)")
-    p.add_argument("--host", default="127.0.0.1", help="the simulator's address (default: 127.0.0.1)")
-    p.add_argument("--duration", type=float, default=3600.0, help="seconds to run (default: 3600)")
-    p.add_argument("--arm-stiffness", type=float, default=3.8, help="K_H in N m/rad (default: 3.8, Table 3.1 MD)")
-    p.add_argument("--arm-damping", type=float, default=0.56, help="B_H in N m s/rad (default: 0.56)")
-    p.add_argument("--amplitude", type=float, default=0.0, help="driver setpoint sine amplitude in rad (default: 0)")
-    p.add_argument("--frequency", type=float, default=0.2, help="driver setpoint sine frequency in Hz (default: 0.2)")
+    p.add_argument("--port", type=port, required=True,
+                   help="the simulator's UDP port, 1..65535 (sharedsteer drive --rig-port)")
+    p.add_argument("--host", type=ipv4_host, default="127.0.0.1",
+                   help="the simulator's IPv4 address or host name, resolved once at start (default: 127.0.0.1)")
+    p.add_argument("--duration", type=positive_float("s"), default=3600.0, help="seconds to run (default: 3600)")
+    p.add_argument("--arm-stiffness", type=nonnegative_float("N m/rad"), default=3.8, help="K_H in N m/rad (default: 3.8, Table 3.1 MD)")
+    p.add_argument("--arm-damping", type=nonnegative_float("N m s/rad"), default=0.56, help="B_H in N m s/rad (default: 0.56)")
+    p.add_argument("--amplitude", type=AMPLITUDE, default=0.0,
+                   help="driver setpoint sine amplitude in rad, |A| <= 8 (default: 0)")
+    p.add_argument("--frequency", type=positive_float("Hz", high=500.0), default=0.2,
+                   help="driver setpoint sine frequency in Hz, (0, 500] (default: 0.2)")
     p.add_argument("--button-at", default="", help="comma-separated times (s) of 0.2 s red-button presses")
     p.add_argument("--hands-off", action="store_true", help="no arm on the wheel")
-    p.add_argument("--centering-stiffness", type=float, default=0.0,
+    p.add_argument("--centering-stiffness", type=nonnegative_float("N m/rad"), default=0.0,
                    help="mechanical return spring in N m/rad (default: 0, the motor renders centering)")
-    p.add_argument("--wheel-damping", type=float, default=1.0, help="column damping in N m s/rad (default: 1)")
+    p.add_argument("--wheel-damping", type=nonnegative_float("N m s/rad"), default=1.0, help="column damping in N m s/rad (default: 1)")
     p.add_argument("--realtime-priority", action="store_true",
                    help="ask for SCHED_FIFO scheduling (a real rig is a micro-controller)")
     p.add_argument("--json", action="store_true", help="print the statistics as JSON")

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import json
 
-from sharedsteer.cli._common import print_json
+from sharedsteer.cli._common import (integer, ipv4_host, nonnegative_float, port, positive_float, positive_int,
+                                     print_json, seed)
 
 
 def _survey_source(args, hub):
@@ -75,21 +76,23 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="study directory (the same directory resumes)")
     p.add_argument("--wheel", required=True, choices=("evdev", "udp", "keyboard"), help="the device wheel")
     p.add_argument("--participant", default=None, help="anonymous ID, e.g. P03 (default: the next with trials left)")
-    p.add_argument("--participants", type=int, default=None, help="plan size (default: the definition's)")
-    p.add_argument("--seed", type=int, default=0, help="study seed: order, groups, obstacles (default: 0)")
+    p.add_argument("--participants", type=positive_int(), default=None, help="plan size (default: the definition's)")
+    p.add_argument("--seed", type=seed, default=0, help="study seed: order, groups, obstacles (default: 0)")
     p.add_argument("--no-training", action="store_true", help="skip the training trials")
-    p.add_argument("--break-seconds", type=float, default=60.0, help="break between trials (default: 60, 3.2.6)")
+    p.add_argument("--break-seconds", type=nonnegative_float("s"), default=60.0, help="break between trials (default: 60, 3.2.6)")
     p.add_argument("--wait-for-operator", action="store_true",
                    help="start every trial from the operator page (Start / Next trial)")
     p.add_argument("--survey", default="terminal",
                    help="none, terminal, web (in the driver view) or a JSON file of answers (default: terminal)")
-    p.add_argument("--duration", type=float, default=None, help="override every trial's duration (s), for pilots")
-    p.add_argument("--rig-port", type=int, default=28600, help="UDP port for --wheel udp (default: 28600)")
+    p.add_argument("--duration", type=positive_float("s"), default=None, help="override every trial's duration (s), for pilots")
+    p.add_argument("--rig-port", type=port, default=28600, help="UDP port for --wheel udp, 1..65535 (default: 28600)")
     p.add_argument("--device", default=None, help="evdev device path (default: the first force-feedback wheel)")
-    p.add_argument("--ui-port", type=int, default=None, help="serve the browser UI on this port")
-    p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1; others need --token)")
+    p.add_argument("--ui-port", type=port, default=None, help="serve the browser UI on this port, 1..65535")
+    p.add_argument("--host", type=ipv4_host, default="127.0.0.1",
+                   help="IPv4 address or host name to bind, resolved once at start (default: 127.0.0.1; others "
+                        "need --token)")
     p.add_argument("--token", default=None, help="access token, required to bind a non-loopback address")
-    p.add_argument("--storm-misses", type=int, default=50, help="deadline misses per second that trigger the safe "
+    p.add_argument("--storm-misses", type=integer(1, 1000), default=50, help="deadline misses per second that trigger the safe "
                                                                 "state (default: 50)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_session)

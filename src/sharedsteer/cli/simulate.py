@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from sharedsteer.cli._common import print_json
+from sharedsteer.cli._common import existing_file, positive_float, positive_int, print_json, seed
 
 
 def _simulate(args) -> int:
@@ -92,9 +92,9 @@ def register(sub) -> None:
     p.add_argument("--driver", default="synthetic", choices=("synthetic", "two_point", "none"),
                    help="who is at the wheel: the synthetic driver model, the plain two-point path "
                         "follower, or nobody (hands off)")
-    p.add_argument("--seed", type=int, default=0, help="run seed (same seed, same log)")
-    p.add_argument("--duration", type=float, default=None, help="override the scenario duration (s)")
-    p.add_argument("--steering-input", default=None,
+    p.add_argument("--seed", type=seed, default=0, help="run seed (same seed, same log)")
+    p.add_argument("--duration", type=positive_float("s"), default=None, help="override the scenario duration (s)")
+    p.add_argument("--steering-input", type=existing_file, default=None,
                    help="CSV with time (s) and steering_angle (rad, steering wheel) imposed open loop")
     p.add_argument("--out", required=True, help="output run log, FILE.parquet")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -102,8 +102,8 @@ def register(sub) -> None:
 
     d = sub.add_parser("demo", help="the main job: one run and a reduced virtual Chapter 2 study (used by `make demo`)")
     d.add_argument("--out", default="out/demo", help="output folder")
-    d.add_argument("--seed", type=int, default=0, help="seed")
-    d.add_argument("--participants", type=int, default=1, help="synthetic participants of the reduced study")
-    d.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    d.add_argument("--seed", type=seed, default=0, help="seed")
+    d.add_argument("--participants", type=positive_int(), default=1, help="synthetic participants of the reduced study")
+    d.add_argument("--workers", type=positive_int(), default=None, help="worker processes (default: all cores)")
     d.add_argument("--no-progress", action="store_true", help="no progress bar")
     d.set_defaults(func=_demo)

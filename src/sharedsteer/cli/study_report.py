@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sharedsteer.cli._common import print_json
+from sharedsteer.cli._common import nonnegative_int, print_json
 from sharedsteer.cli.study import study_commands
 
 
@@ -44,7 +44,7 @@ def register(sub) -> None:
                    help="leave out the spec's published values (shown by default, labelled 'published (spec)')")
     p.add_argument("--no-trajectories", action="store_true",
                    help="skip the trajectory figures, which read the logs")
-    p.add_argument("--max-traces", type=int, default=60,
+    p.add_argument("--max-traces", type=nonnegative_int(), default=60,
                    help="obstacles read from the logs per condition cell (default: 60)")
     p.add_argument("--json", action="store_true", help="print what was written as JSON")
     p.set_defaults(func=_report)

@@ -33,7 +33,7 @@ import numpy as np
 import scipy.linalg
 
 from sharedsteer.dyad.model import DyadParams, haptic_denominator, require_defined
-from sharedsteer.errors import InputError, require_in, require_positive
+from sharedsteer.errors import InputError, require_budget, require_in, require_positive
 from sharedsteer.params import param, validate
 
 CASES = ("agent1_full", "agent2_full", "agent1_half", "agent2_half", "dyad_no_haptic", "dyad_haptic")
@@ -343,6 +343,12 @@ def simulate(params: DyadParams | None = None, reference_kind: str = "step", dur
         require_in("case", c, CASES)
     if duration_s is None:
         duration_s = 10.0 if reference_kind == "step" else 60.0
+    require_positive("duration", duration_s, "s")
+    # resource guard: every case records 13 float64 arrays of n samples (DyadRun and r); measured
+    # here about 1.2e6 samples/s over all cases (a 200 s step run at dt = 1 ms in 1 s)
+    n = duration_s / settings.dt + 1.0
+    require_budget(f"simulating {len(cases)} cases over {duration_s:g} s at dt = {settings.dt:g} s", n * len(cases),
+                   13 * 8, "raise --dt or shorten --duration", samples_per_second=1.2e6)
     t = time_grid(duration_s, settings.dt)
     r = reference(reference_kind, t)
     all_cases = make_cases(params)

@@ -47,6 +47,17 @@ class ArmProfile:
     button_times: tuple[float, ...] = ()
     press_duration: float = 0.2
 
+    def __post_init__(self):
+        from sharedsteer.errors import require_finite, require_positive
+
+        # a NaN here would be streamed to the simulator as a NaN wheel angle
+        require_positive("arm_stiffness", self.arm_stiffness, "N m/rad", allow_zero=True)
+        require_positive("arm_damping", self.arm_damping, "N m s/rad", allow_zero=True)
+        require_finite("amplitude", float(self.amplitude))
+        require_positive("frequency", self.frequency, "Hz")
+        require_positive("press_duration", self.press_duration, "s")
+        require_finite("button_times", list(self.button_times))
+
     def setpoint(self, t: float) -> tuple[float, float]:
         w = 2.0 * math.pi * self.frequency
         return self.amplitude * math.sin(w * t), self.amplitude * w * math.cos(w * t)

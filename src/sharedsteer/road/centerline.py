@@ -291,6 +291,33 @@ def _readonly(a) -> np.ndarray:
 
 # --- the centerline ------------------------------------------------------------------------------
 
+
+MAX_POINT_TURN_DEG = 90.0
+"""Largest change of direction (deg) between consecutive chords of the points given to
+:meth:`Centerline.from_points`: chosen. A road sampled densely enough for the spline to follow it
+turns by far less from one point to the next (a 10 m radius hairpin sampled every 5 m: 29 deg);
+more than a right angle means the points double back (out of order, or a trace that reverses),
+which the spline would silently turn into a cusp."""
+
+
+def _require_no_reversal(x: np.ndarray, y: np.ndarray, closed: bool) -> None:
+    dx, dy = np.diff(x), np.diff(y)
+    if closed:  # the closing chord meets the first one too
+        dx, dy = np.append(dx, dx[0]), np.append(dy, dy[0])
+    if dx.size < 2:
+        return
+    cross = dx[:-1] * dy[1:] - dy[:-1] * dx[1:]
+    dot = dx[:-1] * dx[1:] + dy[:-1] * dy[1:]
+    turn = np.degrees(np.abs(np.arctan2(cross, dot)))
+    bad = np.flatnonzero(turn > MAX_POINT_TURN_DEG)
+    if bad.size:
+        i = int(bad[0]) + 1
+        n = x.size
+        raise InputError(f"the centerline doubles back at point {i % n} ({float(x[i % n]):g}, {float(y[i % n]):g}) m: "
+                         f"its direction turns by {float(turn[bad[0]]):.0f} deg between points {i - 1} and "
+                         f"{(i + 1) % n} (at most {MAX_POINT_TURN_DEG:.0f} deg); give the points in driving "
+                         f"order along the road")
+
 class Centerline:
     """An immutable road centerline parameterised by station (arc length, m).
 
@@ -454,6 +481,7 @@ class Centerline:
             i = int(np.flatnonzero(chord == 0)[0])
             raise InputError(f"points {i} and {i + 1} coincide at ({x[i]!r}, {y[i]!r}); "
                              f"remove repeated points")
+        _require_no_reversal(x, y, closed)
         u = np.concatenate([[0.0], np.cumsum(chord)])
         if x.size == 2:
             spline = CubicSpline(u, np.column_stack([x, y]), bc_type="natural")

@@ -219,6 +219,10 @@ def _build(cls, table: dict, where: str):
 
 
 def scenario_from_dict(data: dict, source: str = "") -> Scenario:
+    """A :class:`Scenario` from parsed TOML; every key and value type is checked first."""
+    from sharedsteer.datafile import check_fields
+
+    check_fields(Scenario, data, source or "scenario")
     data = dict(data)
     obstacles = tuple(_build(ObstacleSpec, o, f"{source} [[obstacles]] #{i + 1}")
                       for i, o in enumerate(data.pop("obstacles", [])))
@@ -236,12 +240,14 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         text = resources.files("sharedsteer.data.scenarios").joinpath(BUILTIN[key]).read_text()
         source = f"builtin:{key}"
     else:
+        from sharedsteer.datafile import read_text
+
         p = Path(key)
         if not p.exists():
             raise InputError(f"scenario {key!r} is neither a built-in ({', '.join(BUILTIN)}) nor an existing file")
-        text, source = p.read_text(), str(p)
+        text, source = read_text(p, "scenario file"), str(p)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{source} is not valid TOML: {exc}") from None
+        raise InputError(f"{source} is not valid TOML: {str(exc).splitlines()[0]}") from None
     return scenario_from_dict(data, source)

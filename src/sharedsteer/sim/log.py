@@ -42,10 +42,23 @@ def read_log(path: str | Path) -> RunLog:
         except (pa.ArrowInvalid, OSError) as exc:
             raise InputError(f"{p} is not a readable Parquet run log ({str(exc).splitlines()[0]}); "
                              f"if the run crashed, read {p.name}.partial instead") from None
+    return RunLog(data=table.to_pandas(), metadata=_metadata(table, p))
+
+
+def _metadata(table: pa.Table, p: Path) -> dict:
+    """The run metadata of a log: a JSON object under the ``sharedsteer`` key (log-format.md)."""
     raw = (table.schema.metadata or {}).get(METADATA_KEY)
     if raw is None:
         raise InputError(f"{p} has no sharedsteer metadata; it was not written by sharedsteer")
-    return RunLog(data=table.to_pandas(), metadata=json.loads(raw))
+    try:
+        metadata = json.loads(raw)
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise InputError(f"{p}: the sharedsteer metadata is not JSON ({str(exc).splitlines()[0]}); "
+                         f"the file is damaged or was not written by sharedsteer") from None
+    if not isinstance(metadata, dict):
+        raise InputError(f"{p}: the sharedsteer metadata must be a JSON object, got {type(metadata).__name__}; "
+                         f"the file is damaged or was not written by sharedsteer")
+    return metadata
 
 
 def _read_partial(p: Path) -> pa.Table:
@@ -70,8 +83,10 @@ def _read_partial(p: Path) -> pa.Table:
 def recover(partial: str | Path, out: str | Path | None = None, *, extra_metadata: dict | None = None) -> Path:
     """Write the complete batches of a ``.partial`` recording as a Parquet log; return its path."""
     p = Path(partial)
+    if not p.exists():
+        raise InputError(f"partial log {p} does not exist")
     table = _read_partial(p)
-    md = json.loads((table.schema.metadata or {}).get(METADATA_KEY, b"{}"))
+    md = _metadata(table, p) if (table.schema.metadata or {}).get(METADATA_KEY) is not None else {}
     md.update(extra_metadata or {"status": "recovered"})
     table = table.replace_schema_metadata({METADATA_KEY: json.dumps(md, default=str).encode()})
     out = Path(out) if out else p.with_name(p.name[: -len(".partial")])

@@ -108,11 +108,26 @@ def connect(study_dir: str | Path, *, create: bool = False) -> sqlite3.Connectio
                          f"run `sharedsteer study run ... --out {study_dir}` first")
     path.parent.mkdir(parents=True, exist_ok=True)
     conn = sqlite3.connect(str(path), timeout=30.0, isolation_level=None)  # explicit transactions
-    conn.execute("PRAGMA journal_mode=WAL")
-    conn.execute("PRAGMA synchronous=NORMAL")
-    conn.execute("PRAGMA foreign_keys=ON")
-    if create:
-        conn.executescript(_SCHEMA)
+    try:
+        conn.execute("PRAGMA journal_mode=WAL")
+        conn.execute("PRAGMA synchronous=NORMAL")
+        conn.execute("PRAGMA foreign_keys=ON")
+        if create:
+            conn.executescript(_SCHEMA)
+        else:
+            have = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            missing = sorted({"study", "trials"} - have)
+            if missing:
+                raise InputError(f"{path} is an SQLite database but not a sharedsteer study catalog: it has no "
+                                 f"{' or '.join(missing)} table; give the --out directory of `sharedsteer study run`")
+    except sqlite3.DatabaseError as exc:
+        conn.close()
+        what = "is not an SQLite database" if "not a database" in str(exc) else f"cannot be opened ({exc})"
+        raise InputError(f"the study catalog {path} {what}; restore it from a backup, or run the study "
+                         f"into a new --out directory") from None
+    except InputError:
+        conn.close()
+        raise
     return conn
 
 

@@ -353,6 +353,58 @@ def _template(table: dict, where: str) -> ObstacleTemplate:
         raise InputError(f"{where}: {exc}") from None
 
 
+_TOP_TYPES = {"name": (str, "a string"), "chapter": (int, "an integer"), "design": (str, "a string"),
+              "participants": (int, "an integer"), "scenario": (str, "a string"),
+              "description": (str, "a string"), "randomization": (dict, "a table"), "run": (dict, "a table"),
+              "conditions": (list, "an array of tables"), "baseline": (list, "an array of tables"),
+              "training": (dict, "a table"), "formal": (dict, "a table"), "fault": (dict, "a table"),
+              "placement": (dict, "a table"), "obstacle": (dict, "a table"),
+              "fault_obstacle": (dict, "a table of tables"), "session": (dict, "a table")}
+
+
+def _check_study_types(data: Mapping[str, Any], where: str) -> None:
+    """The TOML types of a study definition (before any value is used): one-line errors."""
+    from sharedsteer.datafile import check_fields
+    from sharedsteer.errors import require_type
+    from sharedsteer.scenarios.scenario import ObstacleSchedule
+
+    for key, (kind, words) in _TOP_TYPES.items():
+        if key in data:
+            require_type(f"{where} {key}", data[key], kind, words)
+    for key in ("conditions", "baseline"):
+        for i, c in enumerate(data.get(key, [])):
+            require_type(f"{where} [[{key}]] #{i + 1}", c, dict, "a table such as {scheme = 'manual'}")
+            for name, kind, words in (("scheme", str, "a string"), ("repetitions", int, "an integer")):
+                if name in c:
+                    require_type(f"{where} [[{key}]] #{i + 1} {name}", c[name], kind, words)
+    for key, value in data.get("fault_obstacle", {}).items():
+        require_type(f"{where} [fault_obstacle.{key}]", value, dict, "a table")
+    sched = data.get("run", {}).get("obstacle_schedule")
+    if sched is not None:
+        check_fields(ObstacleSchedule, sched, f"{where} run.obstacle_schedule")
+    for table, key, kind, words in (("training", "trials", int, "an integer"),
+                                    ("training", "obstacles", int, "an integer"),
+                                    ("training", "include", bool, "true or false"),
+                                    ("formal", "obstacles_per_trial", list, "an array of integers"),
+                                    ("fault", "schemes", list, "an array of strings"),
+                                    ("fault", "behaviors", list, "an array of strings"),
+                                    ("randomization", "order", str, "a string"),
+                                    ("randomization", "assignment", str, "a string")):
+        if key in data.get(table, {}):
+            value = data[table][key]
+            require_type(f"{where} {table}.{key}", value, kind, words)
+            if kind is list:
+                inner, word = (int, "an integer") if "integers" in words else (str, "a string")
+                for i, v in enumerate(value):
+                    require_type(f"{where} {table}.{key}[{i}]", v, inner, word)
+    if "placement" in data:
+        check_fields(Placement, data["placement"], f"{where} [placement]")
+    for name, table in [("[obstacle]", data.get("obstacle"))] + [
+            (f"[fault_obstacle.{k}]", v) for k, v in data.get("fault_obstacle", {}).items()]:
+        if table is not None:
+            check_fields(ObstacleTemplate, table, f"{where} {name}")
+
+
 def study_from_dict(data: Mapping[str, Any], source: str = "", base_dir: Path | None = None) -> StudyDefinition:
     """Build a :class:`StudyDefinition` from parsed TOML; every key is checked."""
     where = source or "study"
@@ -364,6 +416,7 @@ def study_from_dict(data: Mapping[str, Any], source: str = "", base_dir: Path | 
     for key in ("name", "chapter", "design", "participants", "scenario"):
         if key not in data:
             raise InputError(f"{where}: missing key {key!r}")
+    _check_study_types(data, where)
     scenario = str(data["scenario"])
     if base_dir is not None and scenario not in ("ch2", "ch3") and not Path(scenario).is_absolute():
         scenario = str((base_dir / scenario).resolve())  # relative to the study file, not the cwd
@@ -422,15 +475,17 @@ def load_study(name_or_path: str | Path | StudyDefinition) -> StudyDefinition:
         text = resources.files("sharedsteer.data.studies").joinpath(BUILTIN_STUDIES[key]).read_text()
         source, base = f"builtin:{key}", None
     else:
+        from sharedsteer.datafile import read_text
+
         p = Path(key)
         if not p.is_file():
             raise InputError(f"study {key!r} is neither a built-in ({', '.join(BUILTIN_STUDIES)}) "
                              f"nor an existing study TOML file")
-        text, source, base = p.read_text(), str(p), p.parent
+        text, source, base = read_text(p, "study file"), str(p), p.parent
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{source} is not valid TOML: {exc}") from None
+        raise InputError(f"{source} is not valid TOML: {str(exc).splitlines()[0]}") from None
     return study_from_dict(data, source, base)
 
 
@@ -573,6 +628,24 @@ def _expand_between(d: StudyDefinition, n: int, seed: int, scenario, include_tra
     return trials
 
 
+MAX_TRIALS = 100_000
+"""Largest study plan :func:`expand` builds: chosen, about 160 times the Chapter 3 study (624 trials);
+a plan this size already takes days of simulation, and a typo (``participants = 1000000000``) is
+refused at once instead of filling memory."""
+
+
+def _require_plan_size(d: StudyDefinition, participants: int) -> None:
+    if d.design == "within":
+        per = sum(c.repetitions for c in d.conditions)
+    else:
+        per = d.training_trials + len(d.formal_obstacles) + (1 if d.fault_schemes else 0)
+    total = participants * per + sum(c.repetitions for c in d.baseline)
+    if total > MAX_TRIALS:
+        raise InputError(f"study {d.name!r} with {participants} participants plans {total} trials "
+                         f"({per} per participant); the limit is {MAX_TRIALS}: give fewer participants "
+                         f"or repetitions")
+
+
 def expand(definition: StudyDefinition | str | Path, participants: int | None = None, seed: int = 0, *,
            include_training: bool | None = None) -> list[Trial]:
     """The trials of a study, in participant and session order.
@@ -596,6 +669,7 @@ def expand(definition: StudyDefinition | str | Path, participants: int | None = 
     _require_count("seed", seed)
     n = d.participants if participants is None else participants
     _require_count("participants", n, minimum=1)
+    _require_plan_size(d, int(n))
     from sharedsteer.scenarios.scenario import load_scenario
 
     scenario = load_scenario(d.scenario)

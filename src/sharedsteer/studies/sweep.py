@@ -233,6 +233,12 @@ def run_sweep(parameter: str, values: Sequence[float | str] | str, behaviors: Se
     """
     if not isinstance(parameter, str) or not parameter.isidentifier():
         raise InputError(f"--parameter must be a parameter name such as automation_impedance, got {parameter!r}")
+    if trial_function == DEFAULT_TRIAL_FUNCTION:  # another trial function may know other parameters
+        from sharedsteer.studies.trial import SWEEP_PARAMETERS
+
+        if parameter not in SWEEP_PARAMETERS:
+            raise InputError(f"--parameter {parameter!r} is not a parameter the trial function can sweep; "
+                             f"choose one of: {', '.join(SWEEP_PARAMETERS)}")
     vals, behs = parse_values(values), parse_behaviors(behaviors)
     for name, v, low in (("participants", participants, 1), ("repetitions", repetitions, 1), ("seed", seed, 0)):
         if isinstance(v, bool) or not isinstance(v, int) or v < low:

@@ -139,9 +139,13 @@ def run_trial(trial: dict, out_dir: str, *, driver_state=None) -> dict:
             "wall_time": _time.perf_counter() - start, "driver_state": state}
 
 
+SWEEP_PARAMETERS = ("automation_impedance",)
+"""The parameters :func:`run_trial` lets a sweep change (``parameter_overrides``), in N m/rad."""
+
+
 def _build_overrides(overrides: dict) -> dict:
     """Sweep parameters that change how the run is assembled (``automation_impedance``)."""
-    known = {"automation_impedance"}
+    known = set(SWEEP_PARAMETERS)
     unknown = set(overrides) - known
     if unknown:
         raise InputError(f"unknown parameter override(s) {', '.join(sorted(unknown))}; known: {', '.join(sorted(known))}")
