@@ -65,12 +65,12 @@ def test_map_writes_a_figure(capsys, tmp_path):
 
 
 @pytest.mark.parametrize("argv, fragment", [
-    (["design", "--wc1", "-1", "--wc2", "1.5", "--wc", "6", "--c2", "1"], "wc1 must be > 0"),
-    (["design", "--wc1", "1", "--wc2", "nan", "--wc", "6", "--c2", "1"], "wc2 must be finite"),
+    (["design", "--wc1", "-1", "--wc2", "1.5", "--wc", "6", "--c2", "1"], "--wc1: expected a number > 0 (rad/s)"),
+    (["design", "--wc1", "1", "--wc2", "nan", "--wc", "6", "--c2", "1"], "--wc2: expected a finite number > 0"),
     (["design", "--wc1", "1", "--wc2", "1.5", "--wc", "6", "--c2", "-1"], "undefined line"),
     (["simulate", "--wc1", "1", "--wc2", "1.5", "--wc", "6", "--c2", "1", "--c1", "-3"], "undefined line"),
     (["simulate", "--wc1", "1", "--wc2", "1.5", "--wc", "6", "--c2", "1", "--duration", "-2"], "duration"),
-    (["map", "--wc1", "0", "--wc2", "1.5", "--out", "x.png"], "wc1 must be > 0"),
+    (["map", "--wc1", "0", "--wc2", "1.5", "--out", "x.png"], "--wc1: expected a number > 0"),
 ])
 def test_bad_input_is_one_line_exit_2(capsys, argv, fragment):
     rc, out, err = run(capsys, "dyad", *argv)

@@ -98,7 +98,7 @@ def test_nan(tmp_path, capsys):
 def test_negative_stiffness(tmp_path, capsys):
     _log(tmp_path / "in.csv")
     assert _run(tmp_path, "--scheme", "manual", "--arm-stiffness", "-3.8") == 2
-    assert "--arm-stiffness must be >= 0 (in N m/rad), got -3.8" in _one_line_error(capsys)
+    assert "--arm-stiffness: expected a number >= 0 (N m/rad), got '-3.8'" in _one_line_error(capsys)
 
 
 def test_missing_impedances_without_scheme(tmp_path, capsys):

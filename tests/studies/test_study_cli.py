@@ -48,9 +48,9 @@ def test_study_run_exits_1_and_lists_failed_runs(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, message", [
     (["study", "run", "ch9", "--out", "{tmp}"], "study 'ch9' is neither a built-in (ch2, ch3)"),
-    (["study", "run", "ch2", "--out", "{tmp}", "--workers", "0"], "workers must be an integer >= 1"),
-    (["study", "run", "ch2", "--out", "{tmp}", "--workers", "two"], "invalid int value: 'two'"),
-    (["study", "run", "ch2", "--out", "{tmp}", "--participants", "0"], "participants must be an integer >= 1"),
+    (["study", "run", "ch2", "--out", "{tmp}", "--workers", "0"], "--workers: expected an integer >= 1, got '0'"),
+    (["study", "run", "ch2", "--out", "{tmp}", "--workers", "two"], "--workers: expected an integer >= 1, got 'two'"),
+    (["study", "run", "ch2", "--out", "{tmp}", "--participants", "0"], "--participants: expected an integer >= 1"),
     (["study", "run", "ch2", "--out", "{tmp}", "--scheduler", "tcp://127.0.0.1:1", "--scheduler-timeout", "0.5"],
      "cannot reach the Dask scheduler at 'tcp://127.0.0.1:1'"),
     (["study", "status", "{tmp}"], "is not a study directory"),

@@ -19,7 +19,8 @@ from sharedsteer.errors import InputError
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2, like every other user error
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        command = self.prog.partition(" ")[2]  # "model bicycle" of "sharedsteer model bicycle"
+        self.exit(2, f"sharedsteer: error: {command + ': ' if command else ''}{message}\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,7 +45,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        if exc.code == 2:  # a bad option, already printed as one line: the same status as every user error
+            return 2
+        raise  # --help and --version exit 0 as argparse does
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 2
