@@ -120,8 +120,8 @@ def nonnegative_int(high: int | None = None):
 port = integer(1, 65535)
 """A UDP or TCP port number, 1..65535."""
 
-seed = integer(0, 2 ** 63 - 1)
-"""A seed: a non-negative integer (numpy's SeedSequence takes any; 63 bits keep SQLite happy)."""
+seed = integer(0)
+"""A seed: a non-negative integer (numpy's SeedSequence takes any)."""
 
 
 def existing_file(text: str) -> str:

@@ -52,14 +52,18 @@ def read_mapping(path_or_dict) -> dict[str, Any]:
         m = dict(path_or_dict)
         where = "mapping"
     else:
+        from sharedsteer.datafile import read_text
+
         p = Path(path_or_dict)
         if not p.exists():
             raise InputError(f"mapping file {p} does not exist")
         try:
-            m = json.loads(p.read_text())
+            m = json.loads(read_text(p, "mapping file"))
         except json.JSONDecodeError as exc:
             raise InputError(f"mapping file {p} is not valid JSON: {exc}") from None
         where = str(p)
+    if not isinstance(m, dict):
+        raise InputError(f"{where} must be a JSON object of entries (docs/rack-force.md), got {type(m).__name__}")
     for key in m:
         if key not in _SIGNAL_COLUMNS + ("rolling_circumference", "cleats"):
             raise InputError(f"{where}: unknown entry {key!r}; entries: "
@@ -67,9 +71,13 @@ def read_mapping(path_or_dict) -> dict[str, Any]:
     for key in _SIGNAL_COLUMNS:
         if key in m:
             e = m[key]
-            if not isinstance(e, dict) or "signal" not in e:
+            if not isinstance(e, dict) or not isinstance(e.get("signal"), str) or set(e) - {"signal", "scale", "offset"}:
                 raise InputError(f"{where}: entry {key!r} must be {{\"signal\": NAME, \"scale\": s, "
                                  f"\"offset\": o}}, got {e!r}")
+            for name in ("scale", "offset"):
+                if name in e and (isinstance(e[name], bool) or not isinstance(e[name], (int, float))
+                                  or not math.isfinite(e[name])):
+                    raise InputError(f"{where}: entry {key!r} {name} must be a finite number, got {e[name]!r}")
     for need in ("steering_angle", "lateral_slope"):
         if need not in m:
             raise InputError(f"{where}: entry {need!r} is required")
@@ -81,6 +89,14 @@ def read_mapping(path_or_dict) -> dict[str, Any]:
         if "rolling_circumference" not in m:
             raise InputError(f"{where}: wheel speeds need 'rolling_circumference' (m)")
         require_positive("rolling_circumference", m["rolling_circumference"], "m")
+    if "cleats" in m:
+        c = m["cleats"]
+        if not isinstance(c, dict) or not {"height", "length", "threshold"} <= set(c):
+            raise InputError(f"{where}: entry 'cleats' must give height (m), length (m) and threshold (m/s^2)")
+        for name, unit in (("height", "m"), ("length", "m"), ("threshold", "m/s^2")):
+            if isinstance(c[name], bool):
+                raise InputError(f"{where}: cleats.{name} must be a number ({unit}), got {c[name]!r}")
+            require_positive(f"{where}: cleats.{name}", c[name], unit)
     return m
 
 
@@ -103,19 +119,27 @@ def _decode(log_path, dbc_path) -> dict[str, tuple[list, list]]:
         reader = can.LogReader(str(p))
     except (ValueError, NotImplementedError) as exc:
         raise InputError(f"cannot read CAN log {p}: {exc}; use .blf, .asc or python-can .csv") from None
-    for msg in reader:
-        if msg.is_error_frame or msg.arbitration_id not in ids:
-            continue
-        try:
-            decoded = db.decode_message(msg.arbitration_id, bytes(msg.data))
-        except Exception:  # a malformed frame is skipped, as bus loggers do
-            continue
-        for name, value in decoded.items():
-            t, v = series.setdefault(name, ([], []))
-            t.append(float(msg.timestamp))
-            v.append(float(value))
-    if hasattr(reader, "stop"):
-        reader.stop()
+    frames = 0
+    try:
+        for msg in reader:
+            frames += 1
+            if msg.is_error_frame or msg.arbitration_id not in ids:
+                continue
+            try:
+                decoded = db.decode_message(msg.arbitration_id, bytes(msg.data))
+            except Exception:  # a malformed frame is skipped, as bus loggers do
+                continue
+            for name, value in decoded.items():
+                if isinstance(value, (int, float)) and math.isfinite(float(value)) and math.isfinite(msg.timestamp):
+                    t, v = series.setdefault(name, ([], []))
+                    t.append(float(msg.timestamp))
+                    v.append(float(value))
+    except Exception as exc:  # python-can's readers raise many types on a damaged file
+        raise InputError(f"cannot read CAN log {p} after {frames} frame(s): {type(exc).__name__}: "
+                         f"{str(exc).splitlines()[0] if str(exc) else 'damaged file'}") from None
+    finally:
+        if hasattr(reader, "stop"):
+            reader.stop()
     return series
 
 

@@ -42,7 +42,10 @@ def read_log(path: str | Path) -> RunLog:
         except (pa.ArrowInvalid, OSError) as exc:
             raise InputError(f"{p} is not a readable Parquet run log ({str(exc).splitlines()[0]}); "
                              f"if the run crashed, read {p.name}.partial instead") from None
-    return RunLog(data=table.to_pandas(), metadata=_metadata(table, p))
+    metadata = _metadata(table, p)
+    if "time" not in table.column_names or not pa.types.is_floating(table.schema.field("time").type):
+        raise InputError(f"{p} has no float 'time' column (s); a sharedsteer run log has one (docs/log-format.md)")
+    return RunLog(data=table.to_pandas(), metadata=metadata)
 
 
 def _metadata(table: pa.Table, p: Path) -> dict:
@@ -108,6 +111,8 @@ def summarize(log: RunLog) -> dict[str, Any]:
         "scheme": log.metadata.get("scheme"),
         "seed": log.metadata.get("seed"),
     }
+    if len(d) == 0:  # a crashed run's log with no complete second: nothing more to say
+        return out
     if "station" in d:
         out["distance_along_road"] = float(d["station"].iloc[-1] - d["station"].iloc[0])
     if "lateral_offset" in d:

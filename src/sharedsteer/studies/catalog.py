@@ -115,11 +115,7 @@ def connect(study_dir: str | Path, *, create: bool = False) -> sqlite3.Connectio
         if create:
             conn.executescript(_SCHEMA)
         else:
-            have = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
-            missing = sorted({"study", "trials"} - have)
-            if missing:
-                raise InputError(f"{path} is an SQLite database but not a sharedsteer study catalog: it has no "
-                                 f"{' or '.join(missing)} table; give the --out directory of `sharedsteer study run`")
+            _require_catalog_tables(conn, path)
     except sqlite3.DatabaseError as exc:
         conn.close()
         what = "is not an SQLite database" if "not a database" in str(exc) else f"cannot be opened ({exc})"
@@ -129,6 +125,24 @@ def connect(study_dir: str | Path, *, create: bool = False) -> sqlite3.Connectio
         conn.close()
         raise
     return conn
+
+
+# the tables and columns every reader of a catalog relies on (a subset of _SCHEMA)
+_REQUIRED_COLUMNS = {"study": ("key", "value"),
+                     "trials": ("run_id", "participant", "kind", "scheme", "status", "error", "log")}
+
+
+def _require_catalog_tables(conn: sqlite3.Connection, path: Path) -> None:
+    have = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    for table, columns in _REQUIRED_COLUMNS.items():
+        if table not in have:
+            raise InputError(f"{path} is an SQLite database but not a sharedsteer study catalog: it has no "
+                             f"{table} table; give the --out directory of `sharedsteer study run`")
+        present = {r[1] for r in conn.execute(f"PRAGMA table_info({table})")}
+        missing = [c for c in columns if c not in present]
+        if missing:
+            raise InputError(f"{path} is not a sharedsteer study catalog: its {table} table has no column(s) "
+                             f"{', '.join(missing)}; give the --out directory of `sharedsteer study run`")
 
 
 class _Transaction:
