@@ -26,13 +26,18 @@ def register(subparsers) -> None:
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
     m = sub.add_parser("metrics", help="per-obstacle metrics of one run (spec 2.2.5, 3.2.7)")
-    m.add_argument("--trajectory", required=True, type=existing_file, help="CSV with time (s), x, y (m) [+ steering_angle, "
+    m.add_argument("--trajectory", required=True, type=existing_file,
+                   help="CSV with time (s), x, y (m) [+ steering_angle, "
                    "automation_setpoint (rad), automation_engaged, take_over_request, button (0/1)] or a .parquet run log")
-    m.add_argument("--centerline", required=True, type=existing_file, help="CSV with ordered x, y (m) of the road centerline")
-    m.add_argument("--obstacles", required=True, type=existing_file, help="CSV with x, y, radius or x, y, semi_axis_along, "
+    m.add_argument("--centerline", required=True, type=existing_file,
+                   help="CSV with ordered x, y (m) of the road centerline")
+    m.add_argument("--obstacles", required=True, type=existing_file,
+                   help="CSV with x, y, radius or x, y, semi_axis_along, "
                    "semi_axis_across (m) [+ automation_behaviour: intended|idle|adversarial|manual]")
-    m.add_argument("--vehicle-length", type=positive_float("m"), help="ego vehicle length (m) for the expanded obstacle boundary")
-    m.add_argument("--vehicle-width", type=positive_float("m"), help="ego vehicle width (m) for the expanded obstacle boundary")
+    m.add_argument("--vehicle-length", type=positive_float("m"),
+                   help="ego vehicle length (m) for the expanded obstacle boundary")
+    m.add_argument("--vehicle-width", type=positive_float("m"),
+                   help="ego vehicle width (m) for the expanded obstacle boundary")
     m.add_argument("--expansion", default="semi_axes", choices=("semi_axes", "any_heading", "aligned", "footprint"),
                    help="obstacle boundary expansion by the vehicle for hits (default semi_axes, as spec Fig. 3.6; "
                         "footprint = exact rectangle overlap, needs a heading column)")
@@ -56,7 +61,8 @@ def register(subparsers) -> None:
         if name in ("glmm", "lmm"):
             s.add_argument("--group", required=True, help="column of the random intercept (participant)")
         if name == "glmm":
-            s.add_argument("--nagq", type=integer(1, 25), default=1, help="quadrature nodes, 1 = Laplace (default), up to 25")
+            s.add_argument("--nagq", type=integer(1, 25), default=1,
+                           help="quadrature nodes, 1 = Laplace (default), up to 25")
             s.add_argument("--trials", help="column with the number of trials when the response counts successes")
         if name == "lmm":
             s.add_argument("--ml", action="store_true", help="maximum likelihood instead of REML")

@@ -117,7 +117,8 @@ def register(sub) -> None:
     q.set_defaults(func=_nmpc)
     e = s.add_parser("evasion", help="one Chapter 3 pure-pursuit evasion; JSON to stdout")
     e.add_argument("--fault", choices=("none", "idle", "adversarial"), default="none")
-    e.add_argument("--ttc", type=positive_float("s", high=60.0), default=1.0, help="time-to-collision when the obstacle stops (s)")
+    e.add_argument("--ttc", type=positive_float("s", high=60.0), default=1.0,
+                   help="time-to-collision when the obstacle stops (s)")
     e.add_argument("--duration", type=positive_float("s", high=3600.0), default=10.0,
                    help="run length in s, (0, 3600] (default 10)")
     e.set_defaults(func=_evasion)

@@ -97,15 +97,20 @@ def register(sub) -> None:
     p.add_argument("--rig-port", type=port, default=28600, help="UDP port for --wheel udp, 1..65535 (default: 28600)")
     p.add_argument("--device", default=None, help="evdev device path, e.g. /dev/input/event5 (default: the first "
                                                   "wheel with force feedback)")
-    p.add_argument("--evdev-range-deg", type=positive_float("deg", high=3600.0), default=900.0, help="evdev wheel lock-to-lock rotation "
-                                                                         "in degrees (default: 900)")
-    p.add_argument("--evdev-max-torque", type=positive_float("N m"), default=2.2, help="evdev wheel torque at full force-feedback "
-                                                                       "level, N m (default: 2.2)")
-    p.add_argument("--evdev-torque-limit", type=positive_float("N m"), default=None, help="clip evdev torque commands, N m "
-                                                                          "(default: the max torque)")
+    p.add_argument("--evdev-range-deg", type=positive_float("deg", high=3600.0), default=900.0,
+                   help="evdev wheel lock-to-lock rotation "
+                        "in degrees (default: 900)")
+    p.add_argument("--evdev-max-torque", type=positive_float("N m"), default=2.2,
+                   help="evdev wheel torque at full force-feedback "
+                        "level, N m (default: 2.2)")
+    p.add_argument("--evdev-torque-limit", type=positive_float("N m"), default=None,
+                   help="clip evdev torque commands, N m "
+                        "(default: the max torque)")
     p.add_argument("--evdev-invert", action="store_true", help="the evdev axis grows to the left")
-    p.add_argument("--device-timeout", type=positive_float("s"), default=10.0, help="seconds to wait for the rig (default: 10)")
-    p.add_argument("--ui-port", type=port, default=None, help="serve the browser UI on this port, 1..65535 (default: none)")
+    p.add_argument("--device-timeout", type=positive_float("s"), default=10.0,
+                   help="seconds to wait for the rig (default: 10)")
+    p.add_argument("--ui-port", type=port, default=None,
+                   help="serve the browser UI on this port, 1..65535 (default: none)")
     p.add_argument("--host", type=ipv4_host, default="127.0.0.1",
                    help="IPv4 address or host name to bind, resolved once at start (default: 127.0.0.1; others "
                         "need --token)")

@@ -21,7 +21,8 @@ def _add_agents(p, *, wc: bool = True, c2: bool = True, required: bool = True):
     p.add_argument("--wc2", type=positive_float("rad/s"), required=required, default=None if required else 1.5,
                    help="crossover frequency of agent 2 alone on the mass m (rad/s, > 0)")
     if wc:
-        p.add_argument("--wc", type=positive_float("rad/s"), required=required, help="desired dyad crossover frequency (rad/s, > 0)")
+        p.add_argument("--wc", type=positive_float("rad/s"), required=required,
+                       help="desired dyad crossover frequency (rad/s, > 0)")
     if c2:
         p.add_argument("--c2", type=finite_float, required=required, help="haptic gain C'_2 of agent 2 (dimensionless)")
 
@@ -49,12 +50,17 @@ def register(subparsers) -> None:
     s.add_argument("--c1", type=finite_float, default=None,
                    help="use this C'_1 instead of the design value (then --wc is only reported)")
     s.add_argument("--reference", choices=("step", "multisine"), default="step", help="reference signal")
-    s.add_argument("--duration", type=positive_float("s"), default=None, help="run length (s); default 10 (step), 60 (multisine)")
+    s.add_argument("--duration", type=positive_float("s"), default=None,
+                   help="run length (s); default 10 (step), 60 (multisine)")
     s.add_argument("--mass", type=positive_float("kg"), default=1.0, help="object mass m (kg), default 1")
-    s.add_argument("--damping", type=nonnegative_float("N s/m"), default=0.0, help="object damping (N s/m), default 0 (spec 6.2 extension)")
-    s.add_argument("--stiffness", type=nonnegative_float("N/m"), default=0.0, help="object stiffness (N/m), default 0 (spec 6.2 extension)")
-    s.add_argument("--tau", type=nonnegative_float("s"), default=0.0, help="visual-motor delay of both agents (s), default 0")
-    s.add_argument("--tau-haptic", type=nonnegative_float("s"), default=0.0, help="delay of the haptic response (s), default 0")
+    s.add_argument("--damping", type=nonnegative_float("N s/m"), default=0.0,
+                   help="object damping (N s/m), default 0 (spec 6.2 extension)")
+    s.add_argument("--stiffness", type=nonnegative_float("N/m"), default=0.0,
+                   help="object stiffness (N/m), default 0 (spec 6.2 extension)")
+    s.add_argument("--tau", type=nonnegative_float("s"), default=0.0,
+                   help="visual-motor delay of both agents (s), default 0")
+    s.add_argument("--tau-haptic", type=nonnegative_float("s"), default=0.0,
+                   help="delay of the haptic response (s), default 0")
     s.add_argument("--agent-model", choices=("inverse", "mass"), default="inverse",
                    help="agents invert the whole plant (default) or know only its mass")
     s.add_argument("--dt", type=positive_float("s"), default=1e-3, help="sampling period (s), default 0.001")
@@ -67,9 +73,12 @@ def register(subparsers) -> None:
     m = sub.add_parser("map", help="Fig. 5.4: dyad crossover over the (C'_1, C'_2) plane",
                        description="Write a colour map of the dyad crossover frequency (rad/s) over the "
                        "haptic gains (C'_2, C'_1), with the undefined line C'_1 + C'_2 = -2 marked. " + UNITS)
-    m.add_argument("--wc1", type=positive_float("rad/s"), required=True, help="crossover frequency of agent 1 (rad/s, > 0)")
-    m.add_argument("--wc2", type=positive_float("rad/s"), required=True, help="crossover frequency of agent 2 (rad/s, > 0)")
-    m.add_argument("--wc", type=positive_float("rad/s"), default=None, help="also draw the design line for this crossover (rad/s)")
+    m.add_argument("--wc1", type=positive_float("rad/s"), required=True,
+                   help="crossover frequency of agent 1 (rad/s, > 0)")
+    m.add_argument("--wc2", type=positive_float("rad/s"), required=True,
+                   help="crossover frequency of agent 2 (rad/s, > 0)")
+    m.add_argument("--wc", type=positive_float("rad/s"), default=None,
+                   help="also draw the design line for this crossover (rad/s)")
     m.add_argument("--c2", type=finite_float, default=1.0, help="C'_2 of the marked design point (default 1)")
     m.add_argument("--extent", type=positive_float(high=1e6), default=10.0,
                    help="half width of the plotted gain range, (0, 1e6], default 10")
@@ -83,13 +92,16 @@ def register(subparsers) -> None:
                        "variables. The record reveals only F_i/(de/dt); the agents' solo crossovers "
                        "(--wc1, --wc2, or solo records --solo1/--solo2 with columns time, r, y, F) are needed "
                        "to split it into C'_1 and C'_2. " + UNITS)
-    i.add_argument("--input", required=True, type=existing_file, metavar="FILE.csv", help="dyad record: time, r, y, F_1, F_2")
+    i.add_argument("--input", required=True, type=existing_file, metavar="FILE.csv",
+                   help="dyad record: time, r, y, F_1, F_2")
     i.add_argument("--wc1", type=positive_float("rad/s"), default=None,
                    help="solo crossover of agent 1 (rad/s); default 1 (spec 5.3) unless --solo1 is given")
     i.add_argument("--wc2", type=positive_float("rad/s"), default=None,
                    help="solo crossover of agent 2 (rad/s); default 1.5 (spec 5.3) unless --solo2 is given")
-    i.add_argument("--solo1", type=existing_file, metavar="FILE.csv", default=None, help="solo record of agent 1: time, r, y, F")
-    i.add_argument("--solo2", type=existing_file, metavar="FILE.csv", default=None, help="solo record of agent 2: time, r, y, F")
+    i.add_argument("--solo1", type=existing_file, metavar="FILE.csv", default=None,
+                   help="solo record of agent 1: time, r, y, F")
+    i.add_argument("--solo2", type=existing_file, metavar="FILE.csv", default=None,
+                   help="solo record of agent 2: time, r, y, F")
     i.add_argument("--mass", type=positive_float("kg"), default=1.0, help="object mass (kg), default 1")
     i.add_argument("--filter-bandwidth", type=positive_float("rad/s"), default=None,
                    help="state-variable filter bandwidth (rad/s); default min(20, 0.2*pi/dt)")

@@ -27,7 +27,8 @@ def register(subparsers) -> None:
 
     def common(q):
         q.add_argument("--model", required=True, choices=_MODELS, help="tire model of the estimator")
-        q.add_argument("--input", required=True, type=existing_file, help="CSV with time (s), steering_angle (road wheel, "
+        q.add_argument("--input", required=True, type=existing_file,
+                       help="CSV with time (s), steering_angle (road wheel, "
                        "rad), speed (m/s), lateral_slope (rad); optional longitudinal_slope (rad), "
                        "station (m, front axle)")
         q.add_argument("--out", required=True, help="output CSV (inputs repeated, estimates added)")
@@ -74,7 +75,8 @@ def register(subparsers) -> None:
     q = sub.add_parser("from-can", help="convert a CAN log (BLF, ASC, CSV) to estimator input CSV")
     q.add_argument("--log", required=True, type=existing_file, help="CAN log file (.blf, .asc or python-can .csv)")
     q.add_argument("--dbc", required=True, type=existing_file, help="DBC file decoding the frames")
-    q.add_argument("--mapping", required=True, type=existing_file, help="JSON mapping signals to columns (docs/rack-force.md)")
+    q.add_argument("--mapping", required=True, type=existing_file,
+                   help="JSON mapping signals to columns (docs/rack-force.md)")
     q.add_argument("--out", required=True, help="estimator input CSV")
     q.add_argument("--cleats-out", help="write cleat onsets detected from acceleration impulses")
     q.add_argument("--rate", type=positive_float("Hz", high=1e5), default=250.0,

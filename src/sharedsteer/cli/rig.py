@@ -74,8 +74,10 @@ def register(sub) -> None:
     p.add_argument("--host", type=ipv4_host, default="127.0.0.1",
                    help="the simulator's IPv4 address or host name, resolved once at start (default: 127.0.0.1)")
     p.add_argument("--duration", type=positive_float("s"), default=3600.0, help="seconds to run (default: 3600)")
-    p.add_argument("--arm-stiffness", type=nonnegative_float("N m/rad"), default=3.8, help="K_H in N m/rad (default: 3.8, Table 3.1 MD)")
-    p.add_argument("--arm-damping", type=nonnegative_float("N m s/rad"), default=0.56, help="B_H in N m s/rad (default: 0.56)")
+    p.add_argument("--arm-stiffness", type=nonnegative_float("N m/rad"), default=3.8,
+                   help="K_H in N m/rad (default: 3.8, Table 3.1 MD)")
+    p.add_argument("--arm-damping", type=nonnegative_float("N m s/rad"), default=0.56,
+                   help="B_H in N m s/rad (default: 0.56)")
     p.add_argument("--amplitude", type=AMPLITUDE, default=0.0,
                    help="driver setpoint sine amplitude in rad, |A| <= 8 (default: 0)")
     p.add_argument("--frequency", type=positive_float("Hz", high=500.0), default=0.2,
@@ -84,7 +86,8 @@ def register(sub) -> None:
     p.add_argument("--hands-off", action="store_true", help="no arm on the wheel")
     p.add_argument("--centering-stiffness", type=nonnegative_float("N m/rad"), default=0.0,
                    help="mechanical return spring in N m/rad (default: 0, the motor renders centering)")
-    p.add_argument("--wheel-damping", type=nonnegative_float("N m s/rad"), default=1.0, help="column damping in N m s/rad (default: 1)")
+    p.add_argument("--wheel-damping", type=nonnegative_float("N m s/rad"), default=1.0,
+                   help="column damping in N m s/rad (default: 1)")
     p.add_argument("--realtime-priority", action="store_true",
                    help="ask for SCHED_FIFO scheduling (a real rig is a micro-controller)")
     p.add_argument("--json", action="store_true", help="print the statistics as JSON")

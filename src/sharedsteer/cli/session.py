@@ -79,12 +79,14 @@ def register(sub) -> None:
     p.add_argument("--participants", type=positive_int(), default=None, help="plan size (default: the definition's)")
     p.add_argument("--seed", type=seed, default=0, help="study seed: order, groups, obstacles (default: 0)")
     p.add_argument("--no-training", action="store_true", help="skip the training trials")
-    p.add_argument("--break-seconds", type=nonnegative_float("s"), default=60.0, help="break between trials (default: 60, 3.2.6)")
+    p.add_argument("--break-seconds", type=nonnegative_float("s"), default=60.0,
+                   help="break between trials (default: 60, 3.2.6)")
     p.add_argument("--wait-for-operator", action="store_true",
                    help="start every trial from the operator page (Start / Next trial)")
     p.add_argument("--survey", default="terminal",
                    help="none, terminal, web (in the driver view) or a JSON file of answers (default: terminal)")
-    p.add_argument("--duration", type=positive_float("s"), default=None, help="override every trial's duration (s), for pilots")
+    p.add_argument("--duration", type=positive_float("s"), default=None,
+                   help="override every trial's duration (s), for pilots")
     p.add_argument("--rig-port", type=port, default=28600, help="UDP port for --wheel udp, 1..65535 (default: 28600)")
     p.add_argument("--device", default=None, help="evdev device path (default: the first force-feedback wheel)")
     p.add_argument("--ui-port", type=port, default=None, help="serve the browser UI on this port, 1..65535")
@@ -92,7 +94,8 @@ def register(sub) -> None:
                    help="IPv4 address or host name to bind, resolved once at start (default: 127.0.0.1; others "
                         "need --token)")
     p.add_argument("--token", default=None, help="access token, required to bind a non-loopback address")
-    p.add_argument("--storm-misses", type=integer(1, 1000), default=50, help="deadline misses per second that trigger the safe "
-                                                                "state (default: 50)")
+    p.add_argument("--storm-misses", type=integer(1, 1000), default=50,
+                   help="deadline misses per second that trigger the safe "
+                        "state (default: 50)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_session)

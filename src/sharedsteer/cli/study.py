@@ -113,8 +113,10 @@ def add_executor_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask distributed cluster, e.g. tcp://10.0.0.5:8786 (start it with "
                         "`dask scheduler` and `dask worker ADDRESS`)")
-    p.add_argument("--scheduler-timeout", type=positive_float("s"), default=10.0, help="seconds to wait for the scheduler (default: 10)")
-    p.add_argument("--seed", type=seed, default=0, help="study seed; the same seed gives the same results on any executor (default: 0)")
+    p.add_argument("--scheduler-timeout", type=positive_float("s"), default=10.0,
+                   help="seconds to wait for the scheduler (default: 10)")
+    p.add_argument("--seed", type=seed, default=0,
+                   help="study seed; the same seed gives the same results on any executor (default: 0)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--trial-function", default=DEFAULT_TRIAL_FUNCTION, metavar="MODULE:FUNCTION",
                    help="the function run for each trial: another simulator, or a test double "
@@ -137,7 +139,8 @@ def register(sub) -> None:
                     "failed ones. Prints a table of obstacle hits at the end.")
     r.add_argument("study", metavar="STUDY", help="ch2, ch3, or a study TOML file (docs/studies.md)")
     r.add_argument("--out", required=True, help="study directory")
-    r.add_argument("--participants", type=positive_int(), default=None, help="number of participants (default: the study's)")
+    r.add_argument("--participants", type=positive_int(), default=None,
+                   help="number of participants (default: the study's)")
     r.add_argument("--include-training", action="store_true", help="also run the training trials")
     r.add_argument("--no-sessions", dest="sessions", action="store_const", const=False, default=None,
                    help="run every trial on its own instead of each participant's trials in order with "

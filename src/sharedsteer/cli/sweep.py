@@ -46,8 +46,10 @@ def register(sub) -> None:
                    help="scheme parameter to sweep (default: automation_impedance, in N m/rad)")
     p.add_argument("--values", default="0,2,6,12,18.46,decoupled", help="comma-separated numbers, or 'decoupled' (default: 0,2,6,12,18.46,decoupled)")
     p.add_argument("--behaviors", default="intended,idle,adversarial", help="automation behaviours (default: intended,idle,adversarial)")
-    p.add_argument("--participants", type=positive_int(), default=16, help="synthetic participants per value and behaviour (default: 16)")
-    p.add_argument("--repetitions", type=positive_int(), default=1, help="trials per participant, value and behaviour (default: 1)")
+    p.add_argument("--participants", type=positive_int(), default=16,
+                   help="synthetic participants per value and behaviour (default: 16)")
+    p.add_argument("--repetitions", type=positive_int(), default=1,
+                   help="trials per participant, value and behaviour (default: 1)")
     p.add_argument("--study", default="ch3", help="study whose obstacles and placement are used (default: ch3)")
     p.add_argument("--coupled-scheme", default="coupled_low",
                    help="scheme of the numeric values, its automation impedance replaced by the value "
