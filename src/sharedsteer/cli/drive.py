@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from sharedsteer.cli._common import integer, ipv4_host, port, positive_float, print_json, seed
+from sharedsteer.cli._common import ipv4_host, port, positive_float, positive_int, print_json, seed
 
 
 def set_realtime_priority(enabled: bool) -> str:
@@ -115,8 +115,8 @@ def register(sub) -> None:
                    help="IPv4 address or host name to bind, resolved once at start (default: 127.0.0.1; others "
                         "need --token)")
     p.add_argument("--token", default=None, help="access token, required to bind a non-loopback address")
-    p.add_argument("--storm-misses", type=integer(1, 1000), default=50,
-                   help="deadline misses within one second that trigger the safe state, 1..1000 (default: 50)")
+    p.add_argument("--storm-misses", type=positive_int(), default=50,
+                   help="deadline misses within one second that trigger the safe state (default: 50)")
     p.add_argument("--wait-for-operator", action="store_true", help="start the run from the operator page")
     p.add_argument("--realtime-priority", action="store_true", help="ask for SCHED_FIFO scheduling")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from sharedsteer.cli._common import (integer, ipv4_host, nonnegative_float, port, positive_float, positive_int,
+from sharedsteer.cli._common import (ipv4_host, nonnegative_float, port, positive_float, positive_int,
                                      print_json, seed)
 
 
@@ -94,7 +94,7 @@ def register(sub) -> None:
                    help="IPv4 address or host name to bind, resolved once at start (default: 127.0.0.1; others "
                         "need --token)")
     p.add_argument("--token", default=None, help="access token, required to bind a non-loopback address")
-    p.add_argument("--storm-misses", type=integer(1, 1000), default=50,
+    p.add_argument("--storm-misses", type=positive_int(), default=50,
                    help="deadline misses per second that trigger the safe "
                         "state (default: 50)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
