@@ -344,6 +344,10 @@ def simulate(params: DyadParams | None = None, reference_kind: str = "step", dur
     if duration_s is None:
         duration_s = 10.0 if reference_kind == "step" else 60.0
     require_positive("duration", duration_s, "s")
+    for name in ("tau", "tau_haptic"):
+        if getattr(params, name) >= duration_s:
+            raise InputError(f"{name} = {getattr(params, name):g} s is not shorter than the run ({duration_s:g} s): "
+                             f"the agents would never respond; shorten the delay or lengthen the run")
     # resource guard: every case records 13 float64 arrays of n samples (DyadRun and r); measured
     # here about 1.2e6 samples/s over all cases (a 200 s step run at dt = 1 ms in 1 s)
     n = duration_s / settings.dt + 1.0

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from sharedsteer.errors import InputError, require_positive
+from sharedsteer.errors import InputError, require_finite, require_positive
 
 BUILTIN = {"ch2": "ch2.toml", "ch3": "ch3.toml"}
 
@@ -67,6 +67,15 @@ class ObstacleSpec:
             raise InputError("an obstacle needs radius > 0 or both semi_axis_along and semi_axis_across > 0 (m)")
 
 
+MAX_SCHEDULED_OBSTACLES = 10_000
+"""Largest obstacle schedule: chosen, 1000 times the Chapter 2 run's ten obstacles (a schedule of
+10 000 spans about 450 km of road at the 2.2.2 gaps)."""
+
+MIN_PHYSICS_PERIOD = 1e-5
+"""Shortest physics step (s): chosen, 100 times faster than the package's 1 kHz; a 90 s run then
+takes about a minute instead of the half second at 1 kHz."""
+
+
 @dataclass(frozen=True)
 class ObstacleSchedule:
     """Obstacles drawn per run from the seed: ``count`` circles at random gaps on the centerline.
@@ -95,6 +104,11 @@ class ObstacleSchedule:
     hidden_from_automation: int = 0
 
     def __post_init__(self):
+        if self.count > MAX_SCHEDULED_OBSTACLES:
+            raise InputError(f"obstacle_schedule: count {self.count} is more than {MAX_SCHEDULED_OBSTACLES} obstacles; "
+                             f"give fewer")
+        for name in ("first_station", "min_gap", "max_gap"):
+            require_positive(f"obstacle_schedule.{name}", getattr(self, name), "m", allow_zero=True)
         if self.count < 0 or self.hidden_from_human + self.hidden_from_automation > self.count:
             raise InputError("obstacle_schedule: need count >= hidden_from_human + hidden_from_automation >= 0")
         if not (0 < self.min_gap <= self.max_gap):
@@ -193,6 +207,12 @@ class Scenario:
             require_positive(name, getattr(self, name), unit)
         if self.automation not in ("nmpc", "pure_pursuit"):
             raise InputError(f"automation must be 'nmpc' or 'pure_pursuit', got {self.automation!r}")
+        if self.physics_period < MIN_PHYSICS_PERIOD:
+            raise InputError(f"physics_period {self.physics_period} s is shorter than {MIN_PHYSICS_PERIOD} s: a "
+                             f"{self.duration:g} s run would take {self.duration / self.physics_period:.3g} steps; "
+                             f"use 0.001 s (1 kHz) or a few times faster")
+        for name in ("start_station", "lane_offset"):
+            require_finite(name, float(getattr(self, name)))
         ratio = self.control_period / self.physics_period
         if abs(ratio - round(ratio)) > 1e-9:
             raise InputError(f"control_period {self.control_period} s must be a whole multiple of "
