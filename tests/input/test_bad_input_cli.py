@@ -55,6 +55,7 @@ def files(tmp_path_factory):
         "scenario_latin1": raw("latin1.toml", "name = 'caf\xe9'\n".encode("latin-1")),
         "scenario_track_int": text("track.toml", "track = 5\n"),
         "scenario_many_obstacles": text("many.toml", "[obstacle_schedule]\ncount = 1000000000\n"),
+        "scenario_off_road": text("offroad.toml", "start_station = 1e9\n"),
         "scenario_tiny_step": text("tiny.toml", "physics_period = 1e-9\ncontrol_period = 0.01\n"),
         "catalog_not_db": str(d / "notdb"),
         "log_not_json": log("notjson.parquet", b"{not json"),
@@ -109,6 +110,8 @@ CASES = [
      ["count 1000000000", "more than 10000"]),
     (["simulate", "--scenario", "{scenario_tiny_step}", "--out", "{dir}/o.parquet"],
      ["physics_period 1e-09 s", "9e+10 steps"]),
+    (["simulate", "--scenario", "{scenario_off_road}", "--out", "{dir}/o.parquet", "--duration", "1"],
+     ["offroad.toml", "start_station 1e+09 m is off the road", "0 to 850 m"]),
     (["dyad", "simulate", "--wc1", "1", "--wc2", "1.5", "--wc", "2", "--c2", "1", "--tau", "1e6"],
      ["tau = 1e+06 s is not shorter than the run (10 s)"]),
     # accepted although wrong

@@ -62,7 +62,7 @@ def test_cli_simulate_and_log_info(tmp_path, capsys):
     assert main(["log", "info", str(out), "--json"]) == 0
     assert '"scheme": "manual"' in capsys.readouterr().out
     assert main(["simulate", "--seed", "-1", "--out", str(out)]) == 2
-    assert "seed must be a non-negative integer" in capsys.readouterr().err
+    assert "--seed: expected an integer >= 0, got '-1'" in capsys.readouterr().err
     assert main(["simulate", "--scenario", "nope", "--out", str(out)]) == 2
     assert "neither a built-in" in capsys.readouterr().err
     bad = tmp_path / "steer.csv"

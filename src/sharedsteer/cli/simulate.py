@@ -21,7 +21,8 @@ def _simulate(args) -> int:
         print_json(summary)
     else:
         print(f"{res.status}: {res.message} at t = {res.time:.2f} s ({res.wall_time:.2f} s wall)")
-        print(f"log: {args.out} ({summary['samples']} samples at {summary['sample_rate']:.0f} Hz)")
+        rate = summary["sample_rate"]
+        print(f"log: {args.out} ({summary['samples']} samples" + (f" at {rate:.0f} Hz)" if rate else ")"))
         if "rms_lateral_offset" in summary:
             print(f"lateral offset: RMS {summary['rms_lateral_offset']:.3f} m, "
                   f"max {summary['max_abs_lateral_offset']:.3f} m")

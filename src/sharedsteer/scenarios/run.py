@@ -247,6 +247,9 @@ def build_run(scenario: Scenario | str, *, scheme: str = "manual", seed: int = 0
     obstacles = scenario.resolve_obstacles(rng)
 
     s0 = scenario.start_station
+    if not cl.closed and not 0.0 <= s0 < cl.length:
+        raise InputError(f"{scenario.source or 'scenario'}: start_station {s0:g} m is off the road, whose "
+                         f"centerline runs from 0 to {cl.length:g} m; start within it")
     x0, y0 = cl.to_cartesian(s0, scenario.lane_offset)
     pose = (float(x0), float(y0), float(cl.heading(s0)))
     period = scenario.control_period
