@@ -324,3 +324,21 @@ def test_catalog_with_foreign_tables(tmp_path, tables):
     # no table has the catalog's columns: always refused, naming the file
     with pytest.raises(InputError, match="not a sharedsteer study catalog"):
         status_counts(d)
+
+
+def _dyad_csv() -> bytes:
+    t = np.arange(300) * 0.01
+    r = np.sin(1.3 * t) + 0.5 * np.sin(3.1 * t)
+    y = np.sin(1.3 * t - 0.2) + 0.4 * np.sin(3.1 * t - 0.5)
+    rows = "".join(f"{a:.2f},{b:.6f},{c:.6f},{2 * (b - c):.6f},{3 * (b - c):.6f}\n" for a, b, c in zip(t, r, y))
+    return ("time,r,y,F_1,F_2\n" + rows).encode()
+
+
+@FAST
+@given(data=mutated(_dyad_csv()))
+def test_dyad_identify_csv_mutations(tmp_path, data):
+    from sharedsteer.cli.main import main
+
+    p = tmp_path / "dyad.csv"
+    p.write_bytes(data)
+    assert main(["dyad", "identify", "--input", str(p), "--json"]) in (0, 2)
