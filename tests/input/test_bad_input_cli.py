@@ -133,6 +133,8 @@ CASES = [
     (["rackforce", "decompose", "--model", "brush", "--input", "{rack_input}", "--out", "{dir}/r.csv", "--cleats",
       "{cleats}"], ["--cleats", "brush"]),
     (["sweep", "--parameter", "nosuch", "--out", "{dir}/sweep"], ["--parameter 'nosuch'", "automation_impedance"]),
+    (["sweep", "--participants", "1000000000", "--out", "{dir}/sweep"],
+     ["the sweep plans 18000000000 trials", "6 values x 3 behaviors", "the limit is 100000"]),
     # a sample of the option and file kinds of the other commands
     (["dyad", "simulate", "--wc1", "1", "--wc2", "1.5", "--wc", "2", "--c2", "1", "--mass", "-1"],
      ["--mass", "> 0", "kg"]),

@@ -243,6 +243,13 @@ def run_sweep(parameter: str, values: Sequence[float | str] | str, behaviors: Se
     for name, v, low in (("participants", participants, 1), ("repetitions", repetitions, 1), ("seed", seed, 0)):
         if isinstance(v, bool) or not isinstance(v, int) or v < low:
             raise InputError(f"{name} must be an integer >= {low}, got {v!r}")
+    from sharedsteer.studies.protocol import MAX_TRIALS
+
+    planned = len(vals) * len(behs) * participants * repetitions
+    if planned > MAX_TRIALS:
+        raise InputError(f"the sweep plans {planned} trials ({len(vals)} values x {len(behs)} behaviors x "
+                         f"{participants} participants x {repetitions} repetitions); the limit is {MAX_TRIALS}: "
+                         f"give fewer participants, repetitions or values")
     trials = sweep_trials(parameter, vals, behs, participants, seed=seed, repetitions=repetitions, study=study,
                           coupled_scheme=coupled_scheme)
     identity = {"kind": "sweep", "study": f"sweep-{parameter}", "chapter": 3, "parameter": parameter,
