@@ -10,7 +10,7 @@ import typing
 from pathlib import Path
 from typing import Any
 
-from sharedsteer.errors import InputError, _kind, _short
+from sharedsteer.errors import InputError, kind_of, short_repr
 
 
 def read_data_file(path: str | Path, what: str, *, doc: str = "docs/road.md") -> Any:
@@ -95,7 +95,7 @@ def check_fields(cls: type, table: Any, where: str) -> dict:
         Naming ``where``, the key, the expected type and what was found.
     """
     if not isinstance(table, dict):
-        raise InputError(f"{where} must be a table, got {_kind(table)} {_short(table)}")
+        raise InputError(f"{where} must be a table, got {kind_of(table)} {short_repr(table)}")
     hints = typing.get_type_hints(cls)
     known = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(table) - set(known))
@@ -118,20 +118,20 @@ def _check_value(where: str, value: Any, hint: Any) -> None:
         hint, origin = options[0], typing.get_origin(options[0])
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
-            raise InputError(f"{where} must be an array, got {_kind(value)} {_short(value)}")
+            raise InputError(f"{where} must be an array, got {kind_of(value)} {short_repr(value)}")
         args = typing.get_args(hint)
         if len(args) == 2 and args[1] is Ellipsis:
             for i, v in enumerate(value):
                 _check_value(f"{where}[{i}]", v, args[0])
         elif args:
             if len(value) != len(args):
-                raise InputError(f"{where} must be an array of {len(args)} values, got {len(value)}: {_short(value)}")
+                raise InputError(f"{where} must be an array of {len(args)} values, got {len(value)}: {short_repr(value)}")
             for i, (v, a) in enumerate(zip(value, args)):
                 _check_value(f"{where}[{i}]", v, a)
         return
     if origin is dict or hint is dict:
         if not isinstance(value, dict):
-            raise InputError(f"{where} must be a table, got {_kind(value)} {_short(value)}")
+            raise InputError(f"{where} must be a table, got {kind_of(value)} {short_repr(value)}")
         return
     if dataclasses.is_dataclass(hint):
         check_fields(hint, value, where)
@@ -145,4 +145,4 @@ def _check_value(where: str, value: Any, hint: Any) -> None:
     else:
         return
     if not ok:
-        raise InputError(f"{where} must be {_WORDS[hint]}, got {_kind(value)} {_short(value)}")
+        raise InputError(f"{where} must be {_WORDS[hint]}, got {kind_of(value)} {short_repr(value)}")

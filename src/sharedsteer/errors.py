@@ -155,14 +155,16 @@ def require_type(where: str, value: Any, kind: type | tuple[type, ...], expected
     kinds = kind if isinstance(kind, tuple) else (kind,)
     is_bool = isinstance(value, bool)
     if not isinstance(value, kinds) or (is_bool and bool not in kinds):
-        raise InputError(f"{where} must be {expected}, got {_kind(value)} {_short(value)}")
+        raise InputError(f"{where} must be {expected}, got {kind_of(value)} {short_repr(value)}")
 
 
-def _kind(value: Any) -> str:
+def kind_of(value: Any) -> str:
+    """What a parsed TOML/JSON value is, in the user's words (``"an integer"``, ``"a table"``)."""
     return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array",
             dict: "a table"}.get(type(value), type(value).__name__)
 
 
-def _short(value: Any) -> str:
+def short_repr(value: Any) -> str:
+    """``repr(value)`` cut to 60 characters, for one-line messages."""
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
