@@ -3,26 +3,28 @@ definition (:func:`add_wheel_options`) and one way to open the wheel (:func:`ope
 
 from __future__ import annotations
 
+from sharedsteer.cli._common import port, positive_float
+
 
 def add_wheel_options(p, *, device_timeout_default: float) -> None:
     """Add ``--wheel`` and every option of the device wheels to the parser ``p``."""
     p.add_argument("--wheel", required=True, choices=("evdev", "udp", "keyboard"),
                    help="udp: a rig speaking the UDP rig protocol (or sharedsteer rig-emulator); evdev: a Linux "
                         "force-feedback wheel; keyboard: arrow keys / gamepad in the browser (needs --ui-port)")
-    p.add_argument("--rig-port", type=int, default=28600, help="UDP port for --wheel udp (default: 28600)")
-    p.add_argument("--device-timeout", type=float, default=device_timeout_default,
+    p.add_argument("--rig-port", type=port, default=28600, help="UDP port for --wheel udp, 1..65535 (default: 28600)")
+    p.add_argument("--device-timeout", type=positive_float("s"), default=device_timeout_default,
                    help=f"seconds to wait for the rig's first packet (default: {device_timeout_default:g})")
     g = p.add_argument_group("evdev wheels (docs/simulator.md, Wheels)")
     g.add_argument("--device", default=None, help="evdev device path, e.g. /dev/input/event5 (default: the first "
                                                   "wheel with force feedback)")
     g.add_argument("--wheel-profile", default=None, metavar="ID",
                    help="wheel profile id (default: matched by USB id; `sharedsteer wheel list` shows them)")
-    g.add_argument("--wheel-range-deg", "--evdev-range-deg", dest="wheel_range_deg", type=float, default=None,
+    g.add_argument("--wheel-range-deg", "--evdev-range-deg", dest="wheel_range_deg", type=positive_float("deg", high=3600.0), default=None,
                    help="lock-to-lock rotation in degrees, set in the driver where it has a range attribute "
                         "(default: the driver's, the stored calibration's or the profile's)")
-    g.add_argument("--wheel-peak-torque", "--evdev-max-torque", dest="wheel_peak_torque", type=float, default=None,
+    g.add_argument("--wheel-peak-torque", "--evdev-max-torque", dest="wheel_peak_torque", type=positive_float("N m"), default=None,
                    help="wheel torque at full force-feedback level, N m (default: the calibration's or profile's)")
-    g.add_argument("--wheel-torque-limit", "--evdev-torque-limit", dest="wheel_torque_limit", type=float,
+    g.add_argument("--wheel-torque-limit", "--evdev-torque-limit", dest="wheel_torque_limit", type=positive_float("N m"),
                    default=None, help="hard torque limit at the wheel, N m, at most the profile's safe limit "
                                       "(default: that limit)")
     g.add_argument("--wheel-torque-scale", default="1", metavar="SCALE",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from sharedsteer.cli._common import print_json
+from sharedsteer.cli._common import ipv4_host, port, positive_float, positive_int, print_json, seed
 
 
 def set_realtime_priority(enabled: bool) -> str:
@@ -81,13 +81,16 @@ def register(sub) -> None:
                    help=f"control-sharing scheme: {', '.join(SCHEME_IDS)}")
     p.add_argument("--scenario", default="ch2", help="ch2, ch3 or a scenario TOML file (default: ch2)")
     p.add_argument("--out", required=True, help="run log (.parquet)")
-    p.add_argument("--duration", type=float, default=None, help="seconds (default: the scenario's)")
-    p.add_argument("--seed", type=int, default=0, help="obstacle draw seed (default: 0)")
+    p.add_argument("--duration", type=positive_float("s"), default=None, help="seconds (default: the scenario's)")
+    p.add_argument("--seed", type=seed, default=0, help="obstacle draw seed (default: 0)")
     add_wheel_options(p, device_timeout_default=10.0)
-    p.add_argument("--ui-port", type=int, default=None, help="serve the browser UI on this port (default: none)")
-    p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1; others need --token)")
+    p.add_argument("--ui-port", type=port, default=None,
+                   help="serve the browser UI on this port, 1..65535 (default: none)")
+    p.add_argument("--host", type=ipv4_host, default="127.0.0.1",
+                   help="IPv4 address or host name to bind, resolved once at start (default: 127.0.0.1; others "
+                        "need --token)")
     p.add_argument("--token", default=None, help="access token, required to bind a non-loopback address")
-    p.add_argument("--storm-misses", type=int, default=50,
+    p.add_argument("--storm-misses", type=positive_int(), default=50,
                    help="deadline misses within one second that trigger the safe state (default: 50)")
     p.add_argument("--wait-for-operator", action="store_true", help="start the run from the operator page")
     p.add_argument("--realtime-priority", action="store_true", help="ask for SCHED_FIFO scheduling")

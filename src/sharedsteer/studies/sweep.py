@@ -233,10 +233,23 @@ def run_sweep(parameter: str, values: Sequence[float | str] | str, behaviors: Se
     """
     if not isinstance(parameter, str) or not parameter.isidentifier():
         raise InputError(f"--parameter must be a parameter name such as automation_impedance, got {parameter!r}")
+    if trial_function == DEFAULT_TRIAL_FUNCTION:  # another trial function may know other parameters
+        from sharedsteer.studies.trial import SWEEP_PARAMETERS
+
+        if parameter not in SWEEP_PARAMETERS:
+            raise InputError(f"--parameter {parameter!r} is not a parameter the trial function can sweep; "
+                             f"choose one of: {', '.join(SWEEP_PARAMETERS)}")
     vals, behs = parse_values(values), parse_behaviors(behaviors)
     for name, v, low in (("participants", participants, 1), ("repetitions", repetitions, 1), ("seed", seed, 0)):
         if isinstance(v, bool) or not isinstance(v, int) or v < low:
             raise InputError(f"{name} must be an integer >= {low}, got {v!r}")
+    from sharedsteer.studies.protocol import MAX_TRIALS
+
+    planned = len(vals) * len(behs) * participants * repetitions
+    if planned > MAX_TRIALS:
+        raise InputError(f"the sweep plans {planned} trials ({len(vals)} values x {len(behs)} behaviors x "
+                         f"{participants} participants x {repetitions} repetitions); the limit is {MAX_TRIALS}: "
+                         f"give fewer participants, repetitions or values")
     trials = sweep_trials(parameter, vals, behs, participants, seed=seed, repetitions=repetitions, study=study,
                           coupled_scheme=coupled_scheme)
     identity = {"kind": "sweep", "study": f"sweep-{parameter}", "chapter": 3, "parameter": parameter,
