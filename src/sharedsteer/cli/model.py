@@ -6,6 +6,7 @@ negative lateral force). ``--json`` prints one JSON object with every parameter 
 
 from __future__ import annotations
 
+import argparse
 import math
 
 from sharedsteer.cli._common import positive_float, print_json, real
@@ -183,8 +184,11 @@ def _tire(args) -> int:
             raise InputError(f"model tire --model {args.model} needs {opt}")
     if args.inclination != "0":
         raise InputError("--inclination needs --tir (the --model tires have no inclination)")
-    args.alpha = _scalar("--alpha", args.alpha, "rad")
-    args.fz = _scalar("--fz", args.fz, "N")
+    for opt, kind in (("alpha", HALF_PI), ("fz", FZ)):
+        try:
+            setattr(args, opt, kind(str(_scalar(f"--{opt}", getattr(args, opt), "rad" if opt == "alpha" else "N"))))
+        except argparse.ArgumentTypeError as exc:
+            raise InputError(f"model tire: argument --{opt}: {exc}") from None
     require_finite("--alpha", args.alpha)
     if not abs(args.alpha) < math.pi / 2:
         raise InputError(f"--alpha must be a slip angle in radians with |alpha| < pi/2, got {args.alpha}")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from sharedsteer.cli._common import integer, positive_float
+
 import json
 from pathlib import Path
 
@@ -73,9 +75,9 @@ def register(sub) -> None:
     q.add_argument("--out", required=True, help="track file to write (.json; a scenario can name it, or the .xodr)")
     q.add_argument("--profile-out", help="write the slopes as a profile file (.json) for the rack force models")
     q.add_argument("--road", default=None, metavar="ID", help="id of the road to import (needed with several)")
-    q.add_argument("--ego-lane", type=int, default=None, metavar="ID",
+    q.add_argument("--ego-lane", type=integer(), default=None, metavar="ID",
                    help="OpenDRIVE id of the lane to keep (default -1, the right driving lane next to the centre)")
-    q.add_argument("--spacing", type=float, default=0.5, metavar="M", help="largest vertex spacing in m (0.5)")
+    q.add_argument("--spacing", type=positive_float("m"), default=0.5, metavar="M", help="largest vertex spacing in m (0.5)")
     q.add_argument("--json", action="store_true", help="print a JSON summary")
     q.set_defaults(func=_import)
     q = s.add_parser("export", help="export a study track or a track file to ASAM OpenDRIVE",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from sharedsteer.cli._common import positive_float
+
 from sharedsteer.cli._common import print_json
 
 
@@ -95,10 +97,10 @@ def register(sub) -> None:
     cp = verbs.add_parser("calibrate", help="centre, direction, range and a slow torque sweep, stored per device")
     cp.add_argument("--device", default=None, help="evdev device path (default: the first force-feedback wheel)")
     cp.add_argument("--wheel-profile", default=None, metavar="ID", help="profile id (default: matched by USB id)")
-    cp.add_argument("--peak-torque", type=float, default=None,
+    cp.add_argument("--peak-torque", type=positive_float("N m"), default=None,
                     help="measured torque at full level, N m, stored with the calibration (required for "
                          "OpenFFBoard builds)")
-    cp.add_argument("--sweep-torque", type=float, default=None,
+    cp.add_argument("--sweep-torque", type=positive_float("N m"), default=None,
                     help="largest torque of the sweep, N m (default: a quarter of the safe limit, at most 1)")
     cp.add_argument("--config-dir", default=None, help="where to store it (default: ~/.config/sharedsteer)")
     cp.add_argument("--json", action="store_true", help="print the stored calibration as JSON")
