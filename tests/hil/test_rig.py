@@ -21,49 +21,58 @@ from sharedsteer.hil.emulator import ArmProfile, RigEmulator
 from sharedsteer.hil.rig import (FLAG_DEVICE_LOST, FLAG_ENABLED, TORQUE_SIZE, WHEEL_SIZE, PacketError, TorquePacket,
                                  UdpWheel, Watchdog, WheelPacket, decode_torque, decode_wheel, newer)
 
+KEY = b"test key of the rig protocol, 32b"
+
 u32 = st.integers(0, 2**32 - 1)
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 
 
-@given(u32, finite, finite, finite, u32)
-def test_wheel_packet_round_trip(seq, t, angle, rate, buttons):
-    p = WheelPacket(seq, t, angle, rate, buttons)
-    data = p.encode()
-    assert len(data) == WHEEL_SIZE == 36
-    assert decode_wheel(data) == p
+@given(u32, finite, finite, finite, u32, u32, u32)
+def test_wheel_packet_round_trip(seq, t, angle, rate, buttons, flags, session):
+    p = WheelPacket(seq, t, angle, rate, buttons, flags, session)
+    data = p.encode(KEY)
+    assert len(data) == WHEEL_SIZE == 60
+    assert decode_wheel(data, KEY) == p
 
 
-@given(u32, u32, finite, finite, st.integers(0, 7))
-def test_torque_packet_round_trip(seq, echo, t, torque, flags):
-    p = TorquePacket(seq, echo, t, torque, flags)
-    data = p.encode()
-    assert len(data) == TORQUE_SIZE == 32
-    assert decode_torque(data) == p
+@given(u32, u32, finite, finite, st.integers(0, 15), u32)
+def test_torque_packet_round_trip(seq, echo, t, torque, flags, session):
+    p = TorquePacket(seq, echo, t, torque, flags, session)
+    data = p.encode(KEY)
+    assert len(data) == TORQUE_SIZE == 52
+    assert decode_torque(data, KEY) == p
 
 
 def test_byte_layout_is_little_endian_as_documented():
-    data = WheelPacket(0x01020304, 1.5, -0.25, 2.0, 1).encode()
-    assert data[:4] == b"SW\x01\x01"
-    assert data[4:8] == bytes([4, 3, 2, 1])
-    assert struct.unpack_from("<d", data, 16)[0] == -0.25
-    assert data[32:36] == b"\x01\x00\x00\x00"
-    t = TorquePacket(7, 9, 0.5, 3.25, FLAG_ENABLED).encode()
-    assert t[3] == 2 and struct.unpack_from("<I", t, 8)[0] == 9 and struct.unpack_from("<d", t, 20)[0] == 3.25
+    import hmac
+
+    data = WheelPacket(0x01020304, 1.5, -0.25, 2.0, 1, 8, 0x0A0B0C0D).encode(KEY)
+    assert data[:4] == b"SW\x02\x01"
+    assert data[4:8] == bytes([0x0D, 0x0C, 0x0B, 0x0A]) and data[8:12] == bytes([4, 3, 2, 1])
+    assert struct.unpack_from("<d", data, 20)[0] == -0.25
+    assert data[36:40] == b"\x01\x00\x00\x00" and data[40:44] == b"\x08\x00\x00\x00"
+    # the tag is the standard HMAC-SHA256 of the first 44 bytes, truncated to 16
+    assert data[44:] == hmac.new(KEY, data[:44], "sha256").digest()[:16]
+    t = TorquePacket(7, 9, 0.5, 3.25, FLAG_ENABLED, 5).encode(KEY)
+    assert t[3] == 2 and struct.unpack_from("<I", t, 12)[0] == 9 and struct.unpack_from("<d", t, 24)[0] == 3.25
+    assert t[36:] == hmac.new(KEY, t[:36], "sha256").digest()[:16]
 
 
 @pytest.mark.parametrize("mutate, message", [
-    (lambda b: b[:-1], "36 bytes"),
+    (lambda b: b[:-1], "60 bytes"),
     (lambda b: b"XX" + b[2:], "magic"),
-    (lambda b: b[:2] + b"\x02" + b[3:], "version 2"),
+    (lambda b: b[:2] + b"\x01" + b[3:], "version 1"),
     (lambda b: b[:3] + b"\x02" + b[4:], "kind"),
-    (lambda b: b[:16] + struct.pack("<d", math.nan) + b[24:], "angle is not finite"),
+    (lambda b: b[:20] + struct.pack("<d", 3.0) + b[28:], "tag does not verify"),  # altered angle
 ])
 def test_bad_wheel_packets_are_rejected(mutate, message):
-    good = WheelPacket(1, 0.0, 0.1, 0.0, 0).encode()
+    good = WheelPacket(1, 0.0, 0.1, 0.0, 0).encode(KEY)
     with pytest.raises(PacketError, match=message):
-        decode_wheel(mutate(good))
+        decode_wheel(mutate(good), KEY)
     with pytest.raises(PacketError):
-        decode_torque(good)  # a wheel packet is not a torque packet
+        decode_torque(good, KEY)  # a wheel packet is not a torque packet
+    with pytest.raises(PacketError, match="tag does not verify"):
+        decode_wheel(good, b"another key of at least 16 bytes")
 
 
 def test_sequence_arithmetic_wraps():
@@ -84,9 +93,11 @@ def test_watchdog_expires_after_timeout():
         Watchdog(0.0)
 
 
-def test_remote_bind_needs_a_token():
-    with pytest.raises(InputError, match="token"):
+def test_remote_bind_needs_a_key():
+    with pytest.raises(InputError, match="without a key.*--rig-key-file"):
         UdpWheel(0, host="0.0.0.0")
+    with pytest.raises(InputError, match="without a key"):
+        RigEmulator(28600, host="192.0.2.1")
 
 
 def test_udp_wheel_keeps_newest_rejects_garbage_and_zeroes_torque_when_lost():
@@ -101,12 +112,12 @@ def test_udp_wheel_keeps_newest_rejects_garbage_and_zeroes_torque_when_lost():
         rig.sendto(WheelPacket(4, 0.9, 9.9, 0.0, 0).encode(), addr)  # older: ignored
         rig.sendto(b"garbage", addr)
         deadline = time.monotonic() + 2.0
-        while wheel.received < 1 or wheel.rejected + wheel.out_of_order < 2:
+        while wheel.received < 1 or wheel.rejected + wheel.out_of_window < 2:
             wheel.poll()
             assert time.monotonic() < deadline, "packets did not arrive over loopback"
             time.sleep(0.001)
         assert wheel.read() == (0.3, 0.1, 1)
-        assert wheel.rejected == 1 and wheel.out_of_order == 1
+        assert wheel.rejected == 1 and wheel.out_of_window == 1
         assert not wheel.lost
         sent = wheel.command(2.5)
         reply = decode_torque(rig.recv(64))

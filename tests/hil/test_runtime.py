@@ -304,7 +304,7 @@ def test_drive_cli_errors_are_one_line(tmp_path):
                         "udp", "--host", "0.0.0.0", "--out", str(tmp_path / "x.parquet")],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
-    assert r.stderr.strip().count("\n") == 0 and "token" in r.stderr
+    assert r.stderr.strip().count("\n") == 0 and "--rig-key-file" in r.stderr
 
 
 def test_keyboard_wheel_needs_the_browser(tmp_path):

@@ -31,15 +31,19 @@ def _drive(args) -> int:
         cal = EvdevCalibration(range_deg=args.evdev_range_deg, max_torque=args.evdev_max_torque,
                                torque_limit=min(args.evdev_torque_limit or args.evdev_max_torque, args.evdev_max_torque),
                                invert=args.evdev_invert)
-    wheel = open_wheel(args.wheel, rig_port=args.rig_port, host=args.host, token=args.token, device_path=args.device,
-                       evdev_calibration=cal)
+    from sharedsteer.hil.rig import load_rig_key
+    from sharedsteer.hil.server import load_ui_token
+
+    token = load_ui_token(args.token_file)
+    wheel = open_wheel(args.wheel, rig_port=args.rig_port, host=args.host, rig_key=load_rig_key(args.rig_key_file),
+                       device_path=args.device, evdev_calibration=cal)
     hub = None
     rr = None
     try:
         if args.ui_port is not None:
             from sharedsteer.hil.server import UiServer
 
-            hub = UiServer(port=args.ui_port, host=args.host, token=args.token)
+            hub = UiServer(port=args.ui_port, host=args.host, token=token)
             hub.start()
             print(f"driver view: {hub.url('driver')}\noperator page: {hub.url('operator')}", flush=True)
         rr = build_realtime_run(args.scenario, scheme=args.scheme, wheel=wheel, out=args.out, duration=args.duration,
@@ -61,6 +65,7 @@ def _drive(args) -> int:
         if hub is not None:
             hub.stop()
     summary = {"status": res.status, "message": res.message, "safe_state": res.safe_reason or None,
+               "stopped_by_operator": res.stopped,
                "time": res.time, "wall_time": res.wall_time, "log": res.log, "priority": priority, **res.timing}
     if args.json:
         print_json(summary)
@@ -106,8 +111,14 @@ def register(sub) -> None:
     p.add_argument("--evdev-invert", action="store_true", help="the evdev axis grows to the left")
     p.add_argument("--device-timeout", type=float, default=10.0, help="seconds to wait for the rig (default: 10)")
     p.add_argument("--ui-port", type=int, default=None, help="serve the browser UI on this port (default: none)")
-    p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1; others need --token)")
-    p.add_argument("--token", default=None, help="access token, required to bind a non-loopback address")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to bind (default: 127.0.0.1; others need a rig key for --wheel udp)")
+    p.add_argument("--token-file", default=None, metavar="FILE",
+                   help="UI access token from this owner-only file (default: $SHAREDSTEER_UI_TOKEN, else a random "
+                        "one, printed in the URL)")
+    p.add_argument("--rig-key-file", default=None, metavar="FILE",
+                   help="shared key of the UDP rig protocol, an owner-only file (default: $SHAREDSTEER_RIG_KEY; "
+                        "required off loopback)")
     p.add_argument("--storm-misses", type=int, default=50,
                    help="deadline misses within one second that trigger the safe state (default: 50)")
     p.add_argument("--wait-for-operator", action="store_true", help="start the run from the operator page")

@@ -20,6 +20,7 @@ def _emulate(args) -> int:
     import dataclasses
 
     from sharedsteer.hil.emulator import ArmProfile, RigEmulator
+    from sharedsteer.hil.rig import load_rig_key
     from sharedsteer.models.steering import SteeringParams
 
     arm = ArmProfile(arm_stiffness=args.arm_stiffness, arm_damping=args.arm_damping, amplitude=args.amplitude,
@@ -29,7 +30,8 @@ def _emulate(args) -> int:
         from sharedsteer.cli.drive import set_realtime_priority
 
         set_realtime_priority(True)
-    emu = RigEmulator(args.port, host=args.host, steering=steering, arm=arm, hands_off=args.hands_off)
+    emu = RigEmulator(args.port, host=args.host, steering=steering, arm=arm, hands_off=args.hands_off,
+                      key=load_rig_key(args.rig_key_file))
     try:
         stats = emu.run(args.duration)  # Ctrl-C / SIGINT ends it early, statistics still printed
     finally:
@@ -59,7 +61,11 @@ def register(sub) -> None:
                     "to the simulator at 1 kHz and applying its torque packets; zero torque 50 ms after "
                     "the last one. Byte layout: docs/simulator.md.")
     p.add_argument("--port", type=int, required=True, help="the simulator's UDP port (sharedsteer drive --rig-port)")
-    p.add_argument("--host", default="127.0.0.1", help="the simulator's address (default: 127.0.0.1)")
+    p.add_argument("--host", default="127.0.0.1", help="the simulator's address (default: 127.0.0.1; others need "
+                                                       "a rig key)")
+    p.add_argument("--rig-key-file", default=None, metavar="FILE",
+                   help="shared key of the UDP rig protocol, an owner-only file (default: $SHAREDSTEER_RIG_KEY; "
+                        "required off loopback)")
     p.add_argument("--duration", type=float, default=3600.0, help="seconds to run (default: 3600)")
     p.add_argument("--arm-stiffness", type=float, default=3.8, help="K_H in N m/rad (default: 3.8, Table 3.1 MD)")
     p.add_argument("--arm-damping", type=float, default=0.56, help="B_H in N m s/rad (default: 0.56)")

@@ -9,7 +9,7 @@ from sharedsteer.cli._common import print_json
 
 def _survey_source(args, hub):
     from sharedsteer.errors import InputError
-    from sharedsteer.hil.session import check_survey, terminal_survey
+    from sharedsteer.hil.session import terminal_survey
 
     if args.survey == "none":
         return None
@@ -18,7 +18,7 @@ def _survey_source(args, hub):
     if args.survey == "web":
         if hub is None:
             raise InputError("--survey web shows the survey in the driver view: add --ui-port PORT")
-        return lambda participant: hub.wait_for_survey()
+        return lambda participant, problem: hub.wait_for_survey()  # the page shows the problem
     # a JSON file of answers (scripted pilots and tests)
     try:
         with open(args.survey, encoding="utf-8") as fh:
@@ -26,23 +26,32 @@ def _survey_source(args, hub):
     except (OSError, ValueError) as exc:
         raise InputError(f"--survey {args.survey}: expected none, terminal, web or a JSON file of answers "
                          f"({type(exc).__name__})") from None
-    return lambda participant: check_survey(answers)
+    # a file cannot answer again: refused answers leave the survey pending (asked on resume)
+    return lambda participant, problem: answers if problem is None else None
 
 
 def _session(args) -> int:
     from sharedsteer.errors import InputError
+    from sharedsteer.hil.rig import load_rig_key
     from sharedsteer.hil.runtime import open_wheel
+    from sharedsteer.hil.server import load_ui_token
     from sharedsteer.hil.session import run_session
 
     if args.wheel == "keyboard" and args.ui_port is None:
         raise InputError("--wheel keyboard steers from the browser: add --ui-port PORT and open the driver view")
+    rig_key = load_rig_key(args.rig_key_file)
+    token = load_ui_token(args.token_file)
     server = None
+    wheel = open_wheel(args.wheel, rig_port=args.rig_port, host=args.host, rig_key=rig_key, device_path=args.device)
     if args.ui_port is not None:
         from sharedsteer.hil.server import UiServer
 
-        server = UiServer(port=args.ui_port, host=args.host, token=args.token).start()
+        try:
+            server = UiServer(port=args.ui_port, host=args.host, token=token).start()
+        except BaseException:
+            wheel.close()
+            raise
         print(f"driver view: {server.url('driver')}\noperator page: {server.url('operator')}", flush=True)
-    wheel = open_wheel(args.wheel, rig_port=args.rig_port, host=args.host, token=args.token, device_path=args.device)
     try:
         survey = _survey_source(args, server.hub if server else None)
         res = run_session(args.study, args.out, wheel=wheel, participant=args.participant,
@@ -55,13 +64,16 @@ def _session(args) -> int:
         if server is not None:
             server.stop()
     summary = {"participant": res.participant, "completed": res.completed, "skipped": res.skipped,
-               "recovered": res.recovered, "failed": res.failed, "survey": res.survey, "study_dir": str(args.out)}
+               "recovered": res.recovered, "failed": res.failed, "stopped": res.stopped, "survey": res.survey,
+               "survey_pending": res.survey_pending, "study_dir": str(args.out)}
     if args.json:
         print_json(summary)
     else:
         print(f"{res.participant}: {len(res.completed)} trial(s) completed now, {len(res.skipped)} done earlier, "
-              f"{len(res.failed)} failed")
-    return 1 if res.failed else 0
+              f"{len(res.failed)} failed, {len(res.stopped)} stopped by the operator")
+        if res.survey_pending:
+            print("the survey was not saved: it is asked again when the session resumes")
+    return 1 if (res.failed or res.stopped or res.survey_pending) else 0
 
 
 def register(sub) -> None:
@@ -87,8 +99,14 @@ def register(sub) -> None:
     p.add_argument("--rig-port", type=int, default=28600, help="UDP port for --wheel udp (default: 28600)")
     p.add_argument("--device", default=None, help="evdev device path (default: the first force-feedback wheel)")
     p.add_argument("--ui-port", type=int, default=None, help="serve the browser UI on this port")
-    p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1; others need --token)")
-    p.add_argument("--token", default=None, help="access token, required to bind a non-loopback address")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to bind (default: 127.0.0.1; others need a rig key for --wheel udp)")
+    p.add_argument("--token-file", default=None, metavar="FILE",
+                   help="UI access token from this owner-only file (default: $SHAREDSTEER_UI_TOKEN, else a random "
+                        "one, printed in the URL)")
+    p.add_argument("--rig-key-file", default=None, metavar="FILE",
+                   help="shared key of the UDP rig protocol, an owner-only file (default: $SHAREDSTEER_RIG_KEY; "
+                        "required off loopback)")
     p.add_argument("--storm-misses", type=int, default=50, help="deadline misses per second that trigger the safe "
                                                                 "state (default: 50)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")

@@ -8,6 +8,12 @@ profile, and sends a wheel packet. Its own :class:`~sharedsteer.hil.rig.Watchdog
 motor 50 ms after the last valid torque packet. It measures the input-to-torque latency from
 the echo in each torque packet (``arrival - echo_time``, both on its own clock).
 
+It follows the rules of :mod:`sharedsteer.hil.rig` like a rig: torque is taken only from the
+simulator's address (the one it sends to, looked up once) with a tag that verifies under the
+shared key, inside the sequence window; an implausible torque (non-finite, beyond 66 N m) from
+that peer latches its safe state (motor off for the rest of the run, SAFE_STATE in every wheel
+packet after it); it reads at most ``MAX_DRAIN`` datagrams per tick.
+
 The physical wheel has no self-centering of its own: the simulator's motor renders it
 (``centering_stiffness = 0`` by default here), exactly like the road feedback.
 """
@@ -24,8 +30,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sharedsteer.errors import InputError, require_positive
-from sharedsteer.hil.rig import (BUTTON_RED, DEFAULT_PORT, WATCHDOG_TIMEOUT_S, PacketError, WheelPacket, Watchdog,
-                                 decode_torque, newer)
+from sharedsteer.hil.rig import (BUTTON_RED, DEFAULT_PORT, FLAG_RESYNC, FLAG_SAFE_STATE, MAX_DRAIN, RESYNC_ANNOUNCE,
+                                 WATCHDOG_TIMEOUT_S, PacketError, RigLimits, SequenceWindow, Watchdog, WheelPacket,
+                                 check_rig_host, decode_torque, new_session, resolve_udp)
 from sharedsteer.models.steering import SteeringParams, steering_step
 from sharedsteer.params import as_kernel
 
@@ -65,6 +72,10 @@ class EmulatorStats:
     torque_packets: int = 0
     rejected: int = 0
     stale: int = 0
+    foreign: int = 0
+    resyncs: int = 0
+    peer_resyncs: int = 0
+    safe_state: str = ""
     watchdog_trips: int = 0
     zero_torque_ticks: int = 0
     latencies: list = field(default_factory=list)
@@ -77,7 +88,9 @@ class EmulatorStats:
         return {"ticks": self.ticks, "duration_s": self.duration, "achieved_rate_hz": rate,
                 "target_rate_hz": 1.0 / period, "deadline_misses": self.deadline_misses,
                 "torque_packets": self.torque_packets, "rejected_packets": self.rejected,
-                "stale_packets": self.stale, "watchdog_trips": self.watchdog_trips,
+                "stale_packets": self.stale, "foreign_packets": self.foreign, "resyncs": self.resyncs,
+                "peer_resyncs": self.peer_resyncs, "safe_state": self.safe_state or None,
+                "watchdog_trips": self.watchdog_trips,
                 "zero_torque_ticks": self.zero_torque_ticks,
                 "latency_ms": ({"median": float(np.median(lat)), "p99": float(np.percentile(lat, 99)),
                                 "max": float(lat.max()), "samples": int(lat.size)} if lat.size else None),
@@ -98,14 +111,20 @@ class RigEmulator:
         The :class:`ArmProfile` of the synthetic driver; ``hands_off=True`` removes the arm.
     period
         Rig cycle (s): 1 ms.
+    key
+        The shared rig key (:func:`~sharedsteer.hil.rig.load_rig_key`); None uses the public
+        loopback key, allowed only when ``host`` is loopback.
     """
 
     def __init__(self, port: int = DEFAULT_PORT, *, host: str = "127.0.0.1", steering: SteeringParams | None = None,
                  arm: ArmProfile = ArmProfile(), hands_off: bool = False, period: float = 0.001,
-                 watchdog_timeout: float = WATCHDOG_TIMEOUT_S):
+                 watchdog_timeout: float = WATCHDOG_TIMEOUT_S, key: bytes | None = None,
+                 limits: RigLimits = RigLimits()):
         require_positive("period", period, "s")
         if not (0 < int(port) < 65536):
             raise InputError(f"port must be 1..65535, got {port!r}")
+        self.key = check_rig_host(host, key)
+        self.limits = limits
         if steering is None:
             steering = SteeringParams(centering_stiffness=0.0, wheel_damping=1.0)
         if hands_off:
@@ -113,10 +132,13 @@ class RigEmulator:
             arm = dataclasses.replace(arm, arm_stiffness=0.0, arm_damping=0.0)
         self.steering, self.arm, self.period = steering, arm, float(period)
         self.kernel = as_kernel(steering)
-        self.address = (host, int(port))
+        # looked up once: the simulator's address is also the only source torque is taken from
+        family, self.address = resolve_udp(host, int(port))
         self.watchdog_timeout = watchdog_timeout
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1" if host in ("127.0.0.1", "localhost") else "", 0))
+        self.session = new_session()
+        self.sock = socket.socket(family, socket.SOCK_DGRAM)
+        loopback = self.address[0] in ("127.0.0.1", "::1")
+        self.sock.bind((self.address[0] if loopback else "", 0))
         self.sock.setblocking(False)
         self.angle = 0.0
         self.rate = 0.0
@@ -124,22 +146,36 @@ class RigEmulator:
         steering_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self.kernel, self.period)
 
     def _drain(self, stats, state, arrival):
-        while True:
+        window: SequenceWindow = state["window"]
+        for _ in range(MAX_DRAIN):
             try:
-                data = self.sock.recv(256)
+                data, addr = self.sock.recvfrom(256)
             except (BlockingIOError, InterruptedError):
                 return
             except OSError:  # ICMP port unreachable before the simulator listens
                 return
+            if addr[:2] != self.address[:2]:
+                stats.foreign += 1  # torque from anyone but the simulator is never applied
+                continue
             try:
-                pkt = decode_torque(data)
+                pkt = decode_torque(data, self.key)
             except PacketError:
                 stats.rejected += 1
                 continue
-            if not newer(pkt.sequence, state["seq"]):
+            verdict = window.accept(pkt.session, pkt.sequence, stream_lost=state["watchdog"].expired(arrival))
+            if verdict == "drop":
                 stats.stale += 1
                 continue
-            state["seq"] = pkt.sequence
+            if verdict == "resync":
+                stats.resyncs += 1
+                state["announce"] = RESYNC_ANNOUNCE
+            flagged = bool(pkt.flags & FLAG_RESYNC)
+            stats.peer_resyncs += flagged and not state["peer_flagged"]
+            state["peer_flagged"] = flagged
+            problem = self.limits.torque_problem(pkt.torque, pkt.echo_time)
+            if problem:
+                stats.safe_state = stats.safe_state or problem  # latched: the motor stays off
+                continue
             state["packet"] = pkt
             stats.torque_packets += 1
             state["watchdog"].feed(arrival)
@@ -153,7 +189,8 @@ class RigEmulator:
         n = int(round(duration / dt))
         stats = EmulatorStats()
         watchdog = Watchdog(self.watchdog_timeout)
-        state = {"seq": None, "packet": None, "watchdog": watchdog, "sent": set()}
+        state = {"window": SequenceWindow(), "packet": None, "watchdog": watchdog, "sent": set(), "announce": 0,
+                 "peer_flagged": False}
         sent_order: list[int] = []
         clock = _time.perf_counter
         t0 = clock()
@@ -188,7 +225,8 @@ class RigEmulator:
                 stats.watchdog_trips += 1
             tripped = expired
             pkt = state["packet"]
-            torque = pkt.torque if (pkt is not None and pkt.enabled and not expired) else 0.0
+            ok = pkt is not None and pkt.enabled and not expired and not stats.safe_state
+            torque = pkt.torque if ok else 0.0
             if torque == 0.0:
                 stats.zero_torque_ticks += 1
             stats.max_abs_torque = max(stats.max_abs_torque, abs(torque))
@@ -196,9 +234,13 @@ class RigEmulator:
             th, dth = self.arm.setpoint(t)
             self.angle, self.rate = steering_step(self.angle, self.rate, th, dth, self.arm.arm_stiffness,
                                                   self.arm.arm_damping, torque, 0.0, self.kernel, dt)
-            wp = WheelPacket(seq, clock(), self.angle, self.rate, self.arm.buttons(t))
+            flags = FLAG_SAFE_STATE if stats.safe_state else 0
+            if state["announce"] > 0:
+                flags |= FLAG_RESYNC
+                state["announce"] -= 1
+            wp = WheelPacket(seq, clock(), self.angle, self.rate, self.arm.buttons(t), flags, self.session)
             try:
-                self.sock.sendto(wp.encode(), self.address)
+                self.sock.sendto(wp.encode(self.key), self.address)
             except OSError:
                 pass
             state["sent"].add(seq)

@@ -99,7 +99,8 @@ class DeviceWheelPlant(Component):
               "automation_setpoint_rate", "torque_kp", "torque_ki", "decoupled", "road_wheel_command",
               "road_feedback_torque", "safe_state", "ui_steer", "ui_button")
     input_defaults = {name: 0.0 for name in inputs}
-    outputs = OUT_NAMES + ("speed", "button", "motor_torque", "device_lost", "device_latency", "driver_setpoint")
+    outputs = OUT_NAMES + ("speed", "button", "motor_torque", "device_lost", "device_latency", "driver_setpoint",
+                           "device_fault")
 
     def __init__(self, device, vehicle_params, steering_params, config, *, initial_pose=(0.0, 0.0, 0.0),
                  control_period: float = 0.01, nominal_arm_stiffness: float = 3.8, name: str = "plant"):
@@ -125,7 +126,7 @@ class DeviceWheelPlant(Component):
         self._sent = 0.0
         self._out = {n: 0.0 for n in self.outputs}
         self._out.update(x=self.initial_pose[0], y=self.initial_pose[1], heading=self.initial_pose[2],
-                         speed=self.config.speed, button=0, device_lost=0)
+                         speed=self.config.speed, button=0, device_lost=0, device_fault="")
         self._started = False
 
     def initial_outputs(self):
@@ -148,6 +149,7 @@ class DeviceWheelPlant(Component):
                  steering_angle=self._angle, steering_rate=self._rate, driver_torque=tau_h,
                  button=int(buttons & 1), device_lost=int(lost),
                  device_latency=float(getattr(self.device, "latency", math.nan)),
+                 device_fault=getattr(self.device, "fault", ""),
                  driver_setpoint=self._angle + tau_h / self.k_nominal)
         return o
 
@@ -369,11 +371,11 @@ class RateMonitor(Component):
 
 class SafetyMonitor(Component):
     """The safe state, latched at 1 kHz: ``safe_state`` 1 and ``safe_reason`` set as soon as the
-    device is lost, the automation process is dead or an overrun storm is on; the run ends
+    device reports a fault (an implausible reading, or the rig's own safe state), is lost, the automation process is dead or an overrun storm is on; the run ends
     ``linger`` seconds later ("safe state: <reason>") so the log shows the aftermath."""
 
-    inputs = ("device_lost", "automation_alive", "overrun_storm")
-    input_defaults = {"device_lost": 0, "automation_alive": 1, "overrun_storm": 0}
+    inputs = ("device_lost", "device_fault", "automation_alive", "overrun_storm")
+    input_defaults = {"device_lost": 0, "device_fault": "", "automation_alive": 1, "overrun_storm": 0}
     outputs = ("safe_state", "safe_reason")
 
     def __init__(self, *, period: float = 0.001, linger: float = 1.0, name: str = "safety"):
@@ -391,7 +393,9 @@ class SafetyMonitor(Component):
     def update(self, time, u):
         self._now = time
         if not self.reason:
-            if u["device_lost"]:
+            if u["device_fault"]:
+                self.reason = f"device fault: {u['device_fault']}"
+            elif u["device_lost"]:
                 self.reason = "device lost (no wheel packet for 50 ms)"
             elif not u["automation_alive"]:
                 self.reason = "automation process dead or stalled"
@@ -637,14 +641,15 @@ class KeyboardWheel:
                 "arm_damping": self.arm[1], "relaxed_stiffness": self.relaxed[0], "relaxed_damping": self.relaxed[1]}
 
 
-def open_wheel(kind: str, *, rig_port: int = 28600, host: str = "127.0.0.1", token: str | None = None,
+def open_wheel(kind: str, *, rig_port: int = 28600, host: str = "127.0.0.1", rig_key: bytes | None = None,
                device_path: str | None = None, evdev_calibration=None):
     """The device wheel ``kind`` (``udp``, ``keyboard`` or ``evdev``; ``evdev_calibration`` is an
-    :class:`~sharedsteer.hil.evdev_wheel.EvdevCalibration`)."""
+    :class:`~sharedsteer.hil.evdev_wheel.EvdevCalibration`; ``rig_key`` the UDP rig protocol's
+    shared key, :func:`~sharedsteer.hil.rig.load_rig_key`)."""
     if kind == "udp":
         from sharedsteer.hil.rig import UdpWheel
 
-        return UdpWheel(rig_port, host=host, token=token)
+        return UdpWheel(rig_port, host=host, key=rig_key)
     if kind == "keyboard":
         return KeyboardWheel()
     if kind == "evdev":
@@ -681,10 +686,12 @@ class RealtimeResult:
     safe_reason: str
     timing: dict = field(default_factory=dict)
     log: str | None = None
+    stopped: bool = False
 
     @property
     def success(self) -> bool:
-        return self.status in ("terminated", "truncated") and not self.safe_reason
+        """Ran to its end: not failed, no safe state, not stopped (aborted) by the operator."""
+        return self.status in ("terminated", "truncated") and not self.safe_reason and not self.stopped
 
 
 @dataclass
@@ -732,7 +739,8 @@ class RealtimeRun:
             timing["plans_received"] = self.planner.plans_received
         rec = self.run.recorder
         return RealtimeResult(status=res.status, message=res.message, time=res.time, wall_time=res.wall_time,
-                              safe_reason=safety.reason, timing=timing, log=str(rec.path) if rec else None)
+                              safe_reason=safety.reason, timing=timing, log=str(rec.path) if rec else None,
+                              stopped=bool(getattr(self.components.get("ui"), "stopped", False)))
 
     def close(self) -> None:
         if self.planner is not None:
@@ -809,6 +817,7 @@ def build_realtime_run(scenario, *, scheme: str, wheel, out=None, duration: floa
         b.add(RateMonitor(clock, storm_misses=storm_misses, period=scenario.control_period))
         b.add(SafetyMonitor(period=scenario.physics_period))
         b.connect("plant.device_lost", "safety.device_lost")
+        b.connect("plant.device_fault", "safety.device_fault")
         b.connect("rate_monitor.overrun_storm", "safety.overrun_storm")
         b.connect("safety.safe_state", "plant.safe_state")
         if planner is not None:

@@ -17,16 +17,29 @@ websocket is ``/ws``. Messages (JSON):
 * browser -> server: ``{"type": "input", "steer": -1..1, "button": 0/1}``,
   ``{"type": "operator", "action": "start" | "stop" | "next"}``.
 
-The server binds 127.0.0.1; any other address needs an access token, which every page and
-websocket request must then carry as ``?token=...``.
+Access (``docs/reliability.md``): every HTTP and websocket request must name the server itself in
+``Host`` (and in ``Origin`` when a browser sends one; a websocket must send one), so another web
+page or a DNS-rebinding name cannot reach it, and must carry the session's token: a random one
+(:func:`secrets.token_urlsafe`) unless ``SHAREDSTEER_UI_TOKEN`` or ``--token-file`` gives one,
+printed in the URL (``?token=...``) and then kept in a cookie (``HttpOnly``, ``SameSite=Strict``).
+The token reaches the server process through :mod:`multiprocessing`'s pipe, never a command line.
+At most :data:`MAX_CONNECTIONS` websockets at once and :data:`MAX_MESSAGE_BYTES` per message
+(closed with code 1013 or 1009 and a reason); every browser message is checked by
+:func:`validate_request` and an invalid one is answered with ``{"type": "error", "message": ...}``.
 """
 
 from __future__ import annotations
 
 import asyncio
+import hmac
+import ipaddress
 import json
 import math
 import mimetypes
+import os
+import re
+import secrets
+import stat
 import time as _time
 from collections import deque
 from pathlib import Path
@@ -34,11 +47,174 @@ from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
 from sharedsteer.errors import InputError
-from sharedsteer.hil.rig import check_bind_host
+from sharedsteer.hil.rig import is_loopback
 from sharedsteer.sim.component import Component
 
 STATIC = Path(__file__).with_name("static")
 PAGES = {"/": "driver.html", "/driver": "driver.html", "/operator": "operator.html"}
+TOKEN_ENV = "SHAREDSTEER_UI_TOKEN"
+MAX_CONNECTIONS = 8
+"""Websockets served at once (chosen: a driver view, an operator page and spares)."""
+MAX_MESSAGE_BYTES = 65536
+"""Largest websocket message accepted (chosen: 16 times the survey's 4000-character comment
+limit, so an over-long comment still arrives and is refused with a message the participant sees)."""
+OPERATOR_ACTIONS = ("start", "stop", "next")
+_TOKEN_CHARS = re.compile(r"^[A-Za-z0-9_.~-]{16,256}$")
+
+
+def load_ui_token(token_file: str | os.PathLike | None = None, *, environ=None) -> str | None:
+    """The UI access token from ``token_file`` (owner-only), else ``$SHAREDSTEER_UI_TOKEN``, else None
+    (the server then makes a random one). 16-256 URL-safe characters."""
+    environ = os.environ if environ is None else environ
+    if token_file is not None:
+        path = Path(token_file)
+        try:
+            mode = path.stat().st_mode
+            text = path.read_text(encoding="utf-8").strip()
+        except (OSError, UnicodeError) as exc:
+            raise InputError(f"--token-file {path}: cannot read it ({getattr(exc, 'strerror', None) or exc})") from None
+        if mode & (stat.S_IRWXG | stat.S_IRWXO):
+            raise InputError(f"--token-file {path}: readable by other users (mode {stat.S_IMODE(mode):04o}); "
+                             f"run chmod 600 {path}")
+        source = f"--token-file {path}"
+    elif environ.get(TOKEN_ENV):
+        text, source = environ[TOKEN_ENV].strip(), f"${TOKEN_ENV}"
+    else:
+        return None
+    if not _TOKEN_CHARS.match(text):
+        raise InputError(f"{source}: the UI token must be 16-256 characters from A-Z a-z 0-9 _ . ~ -, got "
+                         f"{len(text)} characters; make one with: python -c \"import secrets; "
+                         "print(secrets.token_urlsafe(32))\"")
+    return text
+
+
+# --- what the browsers may send ------------------------------------------------------------------
+
+
+def _finite_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def validate_request(msg: Any, *, survey_content: bool = True) -> dict:
+    """Check one browser -> server message against its schema; return it normalised.
+
+    * ``{"type": "input", "steer": number in [-1, 1], "button": 0 | 1 | false | true}``
+      (``button`` optional, 0);
+    * ``{"type": "operator", "action": "start" | "stop" | "next"}``;
+    * ``{"type": "survey", "answers": {...}}``, the answers checked by
+      :func:`sharedsteer.hil.session.check_survey` unless ``survey_content`` is False.
+
+    No other key is allowed. Raises :class:`InputError` with a one-line reason.
+    """
+    if not isinstance(msg, dict):
+        raise InputError(f"a message must be a JSON object with a \"type\", got {type(msg).__name__}")
+    kind = msg.get("type")
+    allowed = {"input": {"type", "steer", "button"}, "operator": {"type", "action"}, "survey": {"type", "answers"}}
+    if not isinstance(kind, str) or kind not in allowed:
+        raise InputError(f"message type must be one of input, operator, survey; got {str(kind)[:40]!r}")
+    extra = set(map(str, msg)) - allowed[kind]
+    if extra:
+        raise InputError(f"{kind} message has unknown field(s) {', '.join(sorted(extra))[:200]}; allowed: "
+                         f"{', '.join(sorted(allowed[kind]))}")
+    if kind == "input":
+        steer, button = msg.get("steer"), msg.get("button", 0)
+        if not _finite_number(steer) or not -1.0 <= steer <= 1.0:
+            raise InputError(f"input steer must be a number from -1 to 1, got {str(steer)[:40]}")
+        if button not in (0, 1) or isinstance(button, float):  # True == 1 and False == 0 pass
+            raise InputError(f"input button must be 0 or 1, got {str(button)[:40]}")
+        return {"type": "input", "steer": float(steer), "button": int(button)}
+    if kind == "operator":
+        action = msg.get("action")
+        if not isinstance(action, str) or action not in OPERATOR_ACTIONS:
+            raise InputError(f"operator action must be one of {', '.join(OPERATOR_ACTIONS)}, got {str(action)[:40]!r}")
+        return {"type": "operator", "action": action}
+    if "answers" not in msg:
+        raise InputError("survey message needs \"answers\"")
+    if not survey_content:
+        return {"type": "survey", "answers": msg["answers"]}
+    from sharedsteer.hil.session import check_survey
+
+    return {"type": "survey", "answers": check_survey(msg["answers"])}
+
+
+# --- who may connect ----------------------------------------------------------------------------
+
+
+def _split_host(value: str) -> tuple[str, int | None] | None:
+    """``host[:port]`` (``[v6]:port`` for IPv6) -> (host, port) in lower case; None if malformed."""
+    value = value.strip().lower()
+    if value.startswith("["):
+        end = value.find("]")
+        if end < 0:
+            return None
+        host, rest = value[1:end], value[end + 1:]
+    else:
+        host, _, port = value.partition(":")
+        rest = ":" + port if _ else ""
+    if rest and not (rest.startswith(":") and rest[1:].isdigit()):
+        return None
+    return host, int(rest[1:]) if rest else None
+
+
+class AccessPolicy:
+    """Which ``Host``/``Origin`` names and which token the server accepts (pure, testable).
+
+    ``names``: the host names the server answers to: the loopback names when it binds
+    loopback; the bound address itself otherwise; for a wildcard bind (0.0.0.0, ::) any IP
+    literal plus this machine's host name. ``port`` must match too.
+    """
+
+    def __init__(self, host: str, port: int, token: str, *, hostnames: tuple[str, ...] = ()):
+        self.port, self.token = int(port), token
+        self.cookie = f"sharedsteer_token_{self.port}"
+        self.wildcard = host in ("", "0.0.0.0", "::")
+        names = {"127.0.0.1", "localhost", "::1"} if is_loopback(host) else {host.lower().strip("[]")}
+        self.names = names | {h.lower() for h in hostnames if h}
+
+    def host_ok(self, value: str | None) -> bool:
+        if not value:
+            return False
+        parsed = _split_host(value)
+        if parsed is None or parsed[1] != self.port:
+            return False
+        name = parsed[0]
+        if name in self.names:
+            return True
+        if self.wildcard:
+            try:
+                ipaddress.ip_address(name)
+                return True
+            except ValueError:
+                return False
+        return False
+
+    def origin_ok(self, origin: str) -> bool:
+        scheme, sep, rest = origin.partition("://")
+        return bool(sep) and scheme == "http" and "/" not in rest and self.host_ok(rest)
+
+    def token_of(self, path: str, cookie_header: str | None) -> str | None:
+        q = parse_qs(urlsplit(path).query).get("token", [None])[0]
+        if q:
+            return q
+        for part in (cookie_header or "").split(";"):
+            k, _, v = part.strip().partition("=")
+            if k == self.cookie and v:
+                return v
+        return None
+
+    def check(self, path: str, headers, *, websocket: bool) -> tuple[int, str] | None:
+        """None when the request may proceed, else ``(HTTP status, reason)``."""
+        if not self.host_ok(headers.get("Host")):
+            return 421, f"Host {str(headers.get('Host'))[:80]!r} is not this server; open the URL the command printed"
+        origin = headers.get("Origin")
+        if origin is None and websocket:
+            return 403, "a websocket must send Origin"
+        if origin is not None and not self.origin_ok(origin):
+            return 403, f"Origin {origin[:80]!r} may not use this server"
+        token = self.token_of(path, headers.get("Cookie"))
+        if token is None or not hmac.compare_digest(token.encode(), self.token.encode()):
+            return 403, "access token missing or wrong: open the URL with ?token=... that the command printed"
+        return None
 
 
 class UiHub:
@@ -58,6 +234,7 @@ class UiHub:
         self._surveys: deque = deque(maxlen=10)
         self.frames_published = 0
         self.dropped = 0
+        self.invalid = 0
 
     def _send(self, message: dict) -> None:
         try:
@@ -92,15 +269,9 @@ class UiHub:
             except OSError:
                 return
             try:
-                msg = json.loads(data)
-            except ValueError:
-                continue
-            kind = msg.get("type")
-            if kind == "operator":
-                self._actions.append(msg.get("action"))
-            elif kind == "survey":
-                self._surveys.append(msg.get("answers") or {})
-            self._pending.append(msg)
+                self.post(json.loads(data))
+            except (ValueError, RecursionError):  # not JSON; post counts the invalid ones
+                self.invalid += 1
 
     def take_requests(self) -> list[dict]:
         """Every request the browsers sent since the last call (the sync point)."""
@@ -109,13 +280,24 @@ class UiHub:
         self._pending.clear()
         return out
 
-    def post(self, request: dict) -> None:
-        """Queue a request as if a browser had sent it (tests, scripted operators)."""
+    def post(self, request: Any) -> bool:
+        """Queue a request as if a browser had sent it (tests, scripted operators).
+
+        The message is checked by :func:`validate_request` (survey answers are the session's
+        to check, so that the participant is told what was wrong); an invalid one is dropped
+        and counted in :attr:`invalid`. Returns whether it was queued.
+        """
+        try:
+            request = validate_request(request, survey_content=False)
+        except InputError:
+            self.invalid += 1
+            return False
+        if request["type"] == "operator":
+            self._actions.append(request["action"])
+        elif request["type"] == "survey":
+            self._surveys.append(request["answers"])
         self._pending.append(request)
-        if request.get("type") == "operator":
-            self._actions.append(request.get("action"))
-        elif request.get("type") == "survey":
-            self._surveys.append(request.get("answers") or {})
+        return True
 
     def wait_for_action(self, actions=("start", "next"), timeout: float | None = None) -> str | None:
         """Block until the operator sends one of ``actions``; return it (None on timeout)."""
@@ -132,18 +314,14 @@ class UiHub:
                 return None
             self._drain(0.2 if remaining is None else min(remaining, 0.2))
 
-    def wait_for_survey(self, timeout: float | None = None) -> dict:
-        """Block until the driver view submits valid survey answers; return them."""
-        from sharedsteer.hil.session import check_survey
-
+    def wait_for_survey(self, timeout: float | None = None) -> Any:
+        """Block until the driver view submits survey answers; return them as sent (the
+        session checks them with :func:`~sharedsteer.hil.session.check_survey`)."""
         deadline = None if timeout is None else _time.monotonic() + timeout
         while True:
             self._drain()
-            while self._surveys:
-                try:
-                    return check_survey(self._surveys.popleft())
-                except InputError:
-                    continue
+            if self._surveys:
+                return self._surveys.popleft()
             remaining = None if deadline is None else deadline - _time.monotonic()
             if remaining is not None and remaining <= 0:
                 raise InputError("no survey answers arrived from the driver view")
@@ -194,10 +372,8 @@ class UiBridge(Component):
             self._scene_sent = True
         for r in self.hub.take_requests():
             kind = r.get("type")
-            if kind == "input":
-                s = _num(r.get("steer"))
-                self._steer = max(-1.0, min(1.0, s)) if s is not None else 0.0
-                self._button = int(bool(r.get("button")))
+            if kind == "input":  # validated by UiHub.post: steer in [-1, 1], button 0/1
+                self._steer, self._button = r["steer"], r["button"]
             elif kind == "operator" and r.get("action") == "stop":
                 self._stop = True
         self._beep |= int(bool(u["beep"]))
@@ -210,6 +386,11 @@ class UiBridge(Component):
             self._beep = 0
         self._k += 1
         return {"ui_steer": self._steer, "ui_button": self._button}
+
+    @property
+    def stopped(self) -> bool:
+        """Whether the operator pressed Stop during this run (the run is aborted, not completed)."""
+        return self._stop
 
     def done(self):
         return "stopped by the operator" if self._stop else None
@@ -262,7 +443,7 @@ def add_ui_bridge(b, hub: UiHub, *, scenario, scheme: str, trial: dict | None = 
     return bridge
 
 
-def _serve(sock, host: str, port: int, token: str | None) -> None:  # pragma: no cover - child process
+def _serve(sock, host: str, port: int, token: str, hostnames: tuple) -> None:  # pragma: no cover - child process
     """The server process: pages, websocket, and the datagram link to the simulation."""
     import signal
 
@@ -278,14 +459,19 @@ def _serve(sock, host: str, port: int, token: str | None) -> None:  # pragma: no
     sock.setblocking(False)
     clients: set = set()
     latest: dict = {}
+    policy: list[AccessPolicy] = []  # set once the port is known
 
-    def authorized(path: str) -> bool:
-        return not token or parse_qs(urlsplit(path).query).get("token", [None])[0] == token
+    def plain(status: int, text: str) -> Response:
+        body = (text + "\n").encode()
+        return Response(status, {403: "Forbidden", 404: "Not Found", 421: "Misdirected Request"}.get(status, "Error"),
+                        Headers([("Content-Type", "text/plain; charset=utf-8"), ("Content-Length", str(len(body))),
+                                 ("Cache-Control", "no-store")]), body)
 
     async def process_request(connection, request):
         path = urlsplit(request.path).path
-        if not authorized(request.path):
-            return connection.respond(403, "access token missing or wrong: add ?token=...\n")
+        refused = policy[0].check(request.path, request.headers, websocket=path == "/ws")
+        if refused is not None:
+            return plain(*refused)
         if path == "/ws":
             return None
         name = PAGES.get(path)
@@ -293,29 +479,48 @@ def _serve(sock, host: str, port: int, token: str | None) -> None:  # pragma: no
             name = path[len("/static/"):]
         target = (STATIC / name).resolve() if name else None
         if target is None or STATIC.resolve() not in target.parents or not target.is_file():
-            return connection.respond(404, f"no page {path}; pages: /driver, /operator\n")
+            return plain(404, f"no page {path}; pages: /driver, /operator")
         ctype = mimetypes.guess_type(target.name)[0] or "application/octet-stream"
         body = target.read_bytes()
-        return Response(200, "OK", Headers([("Content-Type", ctype), ("Content-Length", str(len(body))),
-                                            ("Cache-Control", "no-store")]), body)
+        headers = [("Content-Type", ctype), ("Content-Length", str(len(body))), ("Cache-Control", "no-store"),
+                   ("X-Content-Type-Options", "nosniff"), ("X-Frame-Options", "DENY"),
+                   ("Referrer-Policy", "no-referrer")]
+        # the token from the URL is kept in a cookie for the page's scripts, styles and websocket
+        headers.append(("Set-Cookie", f"{policy[0].cookie}={token}; HttpOnly; SameSite=Strict; Path=/"))
+        return Response(200, "OK", Headers(headers), body)
+
+    async def reply_error(ws, message: str, request: str | None) -> None:
+        await ws.send(json.dumps({"type": "error", "message": message, "request": request}))
 
     async def handler(ws):
+        if len(clients) >= MAX_CONNECTIONS:
+            await ws.close(1013, f"too many connections: at most {MAX_CONNECTIONS} browsers at once")
+            return
         clients.add(ws)
         try:
             for kind in ("status", "scene", "frame"):
                 if kind in latest:
                     await ws.send(latest[kind])
             async for raw in ws:
+                if isinstance(raw, bytes):
+                    await reply_error(ws, "messages must be JSON text, got a binary frame", None)
+                    continue
                 try:
                     msg = json.loads(raw)
-                except (TypeError, ValueError):
+                except (ValueError, RecursionError):
+                    await reply_error(ws, "a message must be JSON", None)
                     continue
-                if isinstance(msg, dict) and msg.get("type") in ("input", "operator", "survey"):
-                    try:
-                        sock.send(json.dumps(msg).encode())
-                    except OSError:
-                        pass
-        except Exception:
+                kind = msg.get("type") if isinstance(msg, dict) else None
+                try:
+                    checked = validate_request(msg)
+                except InputError as exc:
+                    await reply_error(ws, str(exc), kind if isinstance(kind, str) else None)
+                    continue
+                try:
+                    sock.send(json.dumps(checked).encode())
+                except OSError:
+                    pass
+        except Exception:  # a connection that breaks mid-message ends only itself
             pass
         finally:
             clients.discard(ws)
@@ -333,10 +538,7 @@ def _serve(sock, host: str, port: int, token: str | None) -> None:  # pragma: no
                 except OSError:
                     stopped.set()
                     return
-                if not data:
-                    stopped.set()
-                    return
-                if data == b"stop":
+                if not data or data == b"stop":
                     stopped.set()
                     return
                 text = data.decode()
@@ -347,12 +549,14 @@ def _serve(sock, host: str, port: int, token: str | None) -> None:  # pragma: no
 
         try:
             server = await serve(handler, host, port, process_request=process_request, compression=None,
-                                 max_size=65536)
+                                 max_size=MAX_MESSAGE_BYTES, max_queue=16)
         except OSError as exc:
             sock.send(json.dumps({"type": "error", "message": str(exc.strerror)}).encode())
             return
+        bound = server.sockets[0].getsockname()[1]
+        policy.append(AccessPolicy(host, bound, token, hostnames=hostnames))
         sock.setblocking(True)
-        sock.send(json.dumps({"type": "ready", "port": server.sockets[0].getsockname()[1]}).encode())
+        sock.send(json.dumps({"type": "ready", "port": bound}).encode())
         sock.setblocking(False)
         loop.add_reader(sock.fileno(), on_datagram)
         await stopped.wait()
@@ -377,20 +581,28 @@ class UiServer:
     port
         TCP port (0 picks a free one; read :attr:`port` after :meth:`start`).
     host
-        Address to bind: 127.0.0.1 by default; anything else requires ``token``.
+        Address to bind: 127.0.0.1 by default. Another address serves the network; the token
+        is required all the same, but it travels in clear (plain HTTP): prefer an SSH tunnel.
     token
-        Access token required as ``?token=`` on every request when set.
+        The access token every request must carry (:func:`load_ui_token`); None makes a random
+        one (:attr:`token`), so a UI is never open without one, loopback included.
     """
 
     def __init__(self, port: int = 8765, *, host: str = "127.0.0.1", token: str | None = None):
-        check_bind_host(host, token)
-        self.host, self.port, self.token = host, int(port), token
+        if not (0 <= int(port) < 65536):
+            raise InputError(f"--ui-port must be 0..65535, got {port!r}")
+        self.host, self.port = host, int(port)
+        self.token = token or secrets.token_urlsafe(32)
         self.hub: UiHub | None = None
         self._process = None
 
     def url(self, page: str = "driver") -> str:
-        q = f"?token={self.token}" if self.token else ""
-        return f"http://{self.host}:{self.port}/{page}{q}"
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        if host in ("0.0.0.0", "[::]", ""):
+            import socket
+
+            host = socket.gethostname()
+        return f"http://{host}:{self.port}/{page}?token={self.token}"
 
     def start(self, timeout: float = 30.0) -> "UiServer":
         import multiprocessing as mp
@@ -405,9 +617,13 @@ class UiServer:
         for sk in (mine, theirs):
             sk.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 21)
             sk.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
+        hostnames = ()
+        if self.host in ("", "0.0.0.0", "::"):
+            hostnames = (socket.gethostname(), socket.getfqdn())
+        # spawn: the arguments (the token among them) go to the child through a pipe, not argv
         ctx = mp.get_context("spawn")
-        self._process = ctx.Process(target=_serve, args=(theirs, self.host, self.port, self.token), daemon=True,
-                                    name="sharedsteer-ui")
+        self._process = ctx.Process(target=_serve, args=(theirs, self.host, self.port, self.token, hostnames),
+                                    daemon=True, name="sharedsteer-ui")
         self._process.start()
         theirs.close()
         r, _, _ = select.select([mine], [], [], timeout)

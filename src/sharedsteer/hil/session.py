@@ -11,7 +11,13 @@ catalog's ``survey`` table.
 Crash safety: the recorder flushes every second, so killing the process mid-trial loses at most
 one second of that trial; on restart, :func:`run_session` finds the trial the catalog left
 ``running``, keeps what its partial recording holds as ``logs/<run_id>.interrupted-<k>.parquet``
-and runs the trial again from its start; completed trials are never rerun.
+and runs the trial again from its start; completed trials are never rerun. A trial the operator
+stops is recorded failed ("stopped by the operator"), never completed, and the session ends.
+
+The survey survives any payload: answers are kept in ``survey/<participant>.pending.json``
+before they are checked (:func:`check_survey`); refused ones are answered with the reason,
+shown to the participant, and asked again; a survey not saved (the process died, or a scripted
+source could not answer again) is asked again, prefilled, when the session is resumed.
 """
 
 from __future__ import annotations
@@ -36,26 +42,44 @@ SURVEY_ITEMS = (
 FREE_TEXT_ITEM = "comments"
 
 
-def check_survey(answers: dict) -> dict:
-    """Validate survey answers: every item an integer 1..5, ``comments`` optional text."""
+COMMENT_LIMIT = 4000
+"""Longest free-text comment accepted, in characters (chosen: about two pages of typing;
+a longer one is refused with a message the participant sees, never cut silently)."""
+
+
+def check_survey(answers: Any) -> dict:
+    """Validate survey answers: every item an integer 1..5, ``comments`` optional text of at
+    most :data:`COMMENT_LIMIT` characters. Anything else (a list, wrong types, unknown items)
+    raises :class:`InputError` with a message meant for the participant and the operator."""
+    if not isinstance(answers, dict):
+        raise InputError(f"survey answers must be a set of item ratings (a JSON object), got {type(answers).__name__}")
+    known = {k for k, _ in SURVEY_ITEMS} | {FREE_TEXT_ITEM}
+    unknown = [repr(k)[:40] for k in answers if k not in known]
+    if unknown:
+        raise InputError(f"unknown survey item(s) {', '.join(sorted(unknown)[:5])}; the items are "
+                         f"{', '.join(sorted(known))}")
     out = {}
     for key, label in SURVEY_ITEMS:
         v = answers.get(key)
         if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 5:
-            raise InputError(f"survey item {key!r} ({label}) must be a whole number 1 (Very Low) .. 5 (Very High), "
-                             f"got {v!r}")
+            raise InputError(f"please rate {label} ({key}) with a whole number from 1 (Very Low) to 5 (Very High); "
+                             f"got {str(v)[:40] if v is not None else 'no answer'}")
         out[key] = v
-    unknown = set(answers) - {k for k, _ in SURVEY_ITEMS} - {FREE_TEXT_ITEM}
-    if unknown:
-        raise InputError(f"unknown survey item(s) {', '.join(sorted(unknown))}")
     text = answers.get(FREE_TEXT_ITEM)
+    if text is not None and not isinstance(text, str):
+        raise InputError(f"comments must be text, got {type(text).__name__}")
+    if text and len(text) > COMMENT_LIMIT:
+        raise InputError(f"your comment has {len(text)} characters; the limit is {COMMENT_LIMIT}: please shorten it "
+                         "(nothing was saved yet)")
     if text:
-        out[FREE_TEXT_ITEM] = str(text)
+        out[FREE_TEXT_ITEM] = text
     return out
 
 
-def terminal_survey(participant: str) -> dict:
+def terminal_survey(participant: str, problem: str | None = None) -> dict:
     """Ask the survey on the terminal (the operator reads the items to the participant)."""
+    if problem:
+        print(f"  not saved: {problem}; asking again")
     print(f"Survey for {participant}: rate 1 (Very Low) to 5 (Very High)")
     answers: dict[str, Any] = {}
     for key, label in SURVEY_ITEMS:
@@ -65,8 +89,72 @@ def terminal_survey(participant: str) -> dict:
                 answers[key] = int(raw)
                 break
             print("  please answer 1, 2, 3, 4 or 5")
-    answers[FREE_TEXT_ITEM] = input("  Comments (free text, optional): ").strip()
-    return check_survey(answers)
+    while True:
+        text = input(f"  Comments (free text, optional, at most {COMMENT_LIMIT} characters): ").strip()
+        if len(text) <= COMMENT_LIMIT:
+            break
+        print(f"  that comment has {len(text)} characters; the limit is {COMMENT_LIMIT}: please shorten it")
+    answers[FREE_TEXT_ITEM] = text
+    return answers
+
+
+def _pending_path(out: Path, participant: str) -> Path:
+    return out / "survey" / f"{participant}.pending.json"
+
+
+def _keep_pending(out: Path, participant: str, raw: Any, problem: str | None) -> None:
+    """Keep what the participant sent, before any check, until it is saved in the catalog."""
+    path = _pending_path(out, participant)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps({"participant": participant, "answers": raw, "problem": problem, "received": _time.time()},
+                      default=repr)
+    if len(text) > 1_000_000:  # bounded: a huge payload is noted, not kept whole
+        text = json.dumps({"participant": participant, "answers": None, "problem": problem,
+                           "received": _time.time(), "note": f"payload of {len(text)} characters not kept"})
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)
+
+
+def survey_draft(out_dir, participant: str) -> dict:
+    """The answers kept but not saved for ``participant`` (an interrupted or refused survey), as a
+    draft to show again: only the items whose values are valid; {} when there is none."""
+    try:
+        raw = json.loads(_pending_path(Path(out_dir), participant).read_text(encoding="utf-8")).get("answers")
+    except (OSError, ValueError, AttributeError):
+        return {}
+    if not isinstance(raw, dict):
+        return {}
+    draft = {k: raw[k] for k, _ in SURVEY_ITEMS
+             if isinstance(raw.get(k), int) and not isinstance(raw.get(k), bool) and 1 <= raw[k] <= 5}
+    if isinstance(raw.get(FREE_TEXT_ITEM), str):
+        draft[FREE_TEXT_ITEM] = raw[FREE_TEXT_ITEM]
+    return draft
+
+
+def _ask_survey(survey, participant: str, out: Path, status, log) -> dict | None:
+    """Ask until the answers are valid; every answer is kept on disk before it is checked.
+
+    ``survey(participant, problem)`` returns the answers as given (anything) or None when it
+    cannot ask again (a JSON file); ``problem`` is None the first time, then why the previous
+    answers were refused. Returns the checked answers, or None (the survey stays pending and is
+    asked again when the session is resumed).
+    """
+    problem = None
+    while True:
+        raw = survey(participant, problem)
+        if raw is None:
+            log(f"survey of {participant} not saved ({problem}); it is asked again when the session resumes")
+            return None
+        _keep_pending(out, participant, raw, None)
+        try:
+            return check_survey(raw)
+        except InputError as exc:
+            problem = str(exc)
+            _keep_pending(out, participant, raw, problem)
+            log(f"survey answers refused: {problem}")
+            status(state="survey", participant=participant, message="survey", error=problem,
+                   draft=survey_draft(out, participant))
 
 
 @dataclass
@@ -79,6 +167,8 @@ class SessionResult:
     recovered: list = field(default_factory=list)
     failed: list = field(default_factory=list)
     survey: dict | None = None
+    stopped: list = field(default_factory=list)
+    survey_pending: bool = False
 
 
 def _identity(d, n: int, seed: int) -> dict:
@@ -148,7 +238,9 @@ def run_session(study, out_dir, *, wheel, participant: str | None = None, partic
     ui
         A :class:`~sharedsteer.hil.server.UiHub` (driver view, operator page) or None.
     survey
-        ``survey(participant) -> answers`` after the last trial (:func:`terminal_survey`);
+        ``survey(participant, problem) -> answers`` after the last trial (:func:`terminal_survey`);
+        ``problem`` is None, then why the previous answers were refused (the source shows it and
+        asks again, or returns None to leave the survey pending until the session resumes).
         None skips the survey.
     duration
         Override of every trial's duration (s), for pilots.
@@ -172,8 +264,11 @@ def run_session(study, out_dir, *, wheel, participant: str | None = None, partic
         catalog.reset_interrupted(conn)
         done = catalog.completed_runs(conn, out)
     ids = sorted({t.participant for t in trials})
+    with closing(catalog.connect(out)) as conn:
+        surveyed = {r[0] for r in conn.execute("SELECT DISTINCT participant FROM survey")}
     if participant is None:
-        left = [p for p in ids if any(t.run_id not in done for t in trials if t.participant == p)]
+        left = [p for p in ids if any(t.run_id not in done for t in trials if t.participant == p)
+                or (survey is not None and p not in surveyed)]
         if not left:
             raise InputError(f"every participant of {d.name} in {out} has completed the session; add participants "
                              "with --participants or use another --out")
@@ -240,7 +335,15 @@ def run_session(study, out_dir, *, wheel, participant: str | None = None, partic
             res = rr.execute()
             rr.close()
             finished = _time.time()
+            ui_bridge = rr.components.get("ui")
             with closing(catalog.connect(out)) as conn:
+                if ui_bridge is not None and ui_bridge.stopped and not res.safe_reason:
+                    # aborted by the operator: never counted completed, driven again on resume
+                    catalog.record_failed(conn, t.run_id, "stopped by the operator (aborted, not completed)",
+                                          json.dumps(res.timing), started=started, finished=finished)
+                    result.stopped.append(t.run_id)
+                    log(f"{t.run_id} was stopped by the operator; rerun the session to drive it again")
+                    break
                 if res.safe_reason:
                     catalog.record_failed(conn, t.run_id, f"safe state: {res.safe_reason}", json.dumps(res.timing),
                                           started=started, finished=finished)
@@ -253,9 +356,13 @@ def run_session(study, out_dir, *, wheel, participant: str | None = None, partic
             result.completed.append(t.run_id)
             log(f"{t.run_id} completed: {res.message}")
         else:
-            if survey is not None:
-                status(state="survey", participant=participant, message="survey")
-                answers = check_survey(survey(participant))
+            answers = None
+            if survey is not None and not (participant in surveyed and not result.completed):
+                status(state="survey", participant=participant, message="survey",
+                       draft=survey_draft(out, participant))
+                answers = _ask_survey(survey, participant, out, status, log)
+                result.survey_pending = answers is None
+            if answers is not None:
                 last = mine[-1]
                 with closing(catalog.connect(out)) as conn, catalog.transaction(conn):
                     conn.execute("DELETE FROM survey WHERE run_id = ?", (last.run_id,))
@@ -263,8 +370,13 @@ def run_session(study, out_dir, *, wheel, participant: str | None = None, partic
                         "INSERT INTO survey (participant, run_id, item, rating, free_text) VALUES (?, ?, ?, ?, ?)",
                         [(participant, last.run_id, k, None if isinstance(v, str) else v,
                           v if isinstance(v, str) else None) for k, v in answers.items()])
+                _pending_path(out, participant).unlink(missing_ok=True)  # saved: nothing pending
                 result.survey = answers
-            status(state="finished", participant=participant, message="session finished: thank you")
+            if result.survey_pending:
+                status(state="finished", participant=participant,
+                       message="session finished; the survey is asked again when the session resumes")
+            else:
+                status(state="finished", participant=participant, message="session finished: thank you")
     finally:
         for p in planners.values():
             p.close()
