@@ -48,23 +48,28 @@ def _frame(**kw):
     return f
 
 
-def test_binding_beyond_loopback_needs_a_token():
-    with pytest.raises(InputError, match="token"):
-        UiServer(0, host="0.0.0.0")
-
-
-def test_token_is_required_when_set():
-    s = UiServer(0, token="abc").start()
+def test_a_token_is_always_required_and_kept_in_a_cookie():
+    s = UiServer(0, token="a-token-of-sixteen-or-more").start()
     try:
         with pytest.raises(urllib.error.HTTPError) as e:
             urllib.request.urlopen(f"http://127.0.0.1:{s.port}/driver", timeout=5)
         assert e.value.code == 403
-        assert b"<canvas" in urllib.request.urlopen(s.url("driver"), timeout=5).read()
+        assert s.url("driver").endswith("/driver?token=a-token-of-sixteen-or-more")
+        r = urllib.request.urlopen(s.url("driver"), timeout=5)
+        assert b"<canvas" in r.read()
+        cookie = r.headers["Set-Cookie"].split(";")[0]
+        assert cookie == f"sharedsteer_token_{s.port}=a-token-of-sixteen-or-more"
+        assert "HttpOnly" in r.headers["Set-Cookie"] and "SameSite=Strict" in r.headers["Set-Cookie"]
+        css = urllib.request.Request(f"http://127.0.0.1:{s.port}/static/style.css", headers={"Cookie": cookie})
+        assert b"#survey" in urllib.request.urlopen(css, timeout=5).read()
         with pytest.raises(urllib.error.HTTPError) as e:
-            urllib.request.urlopen(f"http://127.0.0.1:{s.port}/static/../server.py?token=abc", timeout=5)
+            urllib.request.urlopen(f"http://127.0.0.1:{s.port}/static/../server.py?token=a-token-of-sixteen-or-more",
+                                   timeout=5)
         assert e.value.code == 404
     finally:
         s.stop()
+    loopback = UiServer(0)  # no token given: a random one, on loopback too
+    assert len(loopback.token) >= 32 and loopback.token != UiServer(0).token
 
 
 def test_dashboard_follows_hmi_events(browser, server):
@@ -149,7 +154,7 @@ def test_session_with_operator_start_and_web_survey(browser, server, tmp_path):
         try:
             result["res"] = run_session(study, tmp_path / "study", wheel=KeyboardWheel(), ui=hub,
                                         wait_for_operator=True, break_seconds=0, duration=1.5, storm_misses=10**6,
-                                        survey=lambda p: hub.wait_for_survey(timeout=60), log=lambda m: None)
+                                        survey=lambda p, problem: hub.wait_for_survey(timeout=60), log=lambda m: None)
         except Exception as exc:  # reported by the assertion below
             result["error"] = exc
 
@@ -167,6 +172,12 @@ def test_session_with_operator_start_and_web_survey(browser, server, tmp_path):
         for item, value in (("driving_satisfaction", 4), ("trust_in_automation", 2),
                             ("awareness_of_automation_actions", 5), ("perceived_control", 3)):
             driver.check(f"input[name={item}][value='{value}']")
+        # a 24 kB comment (the issue's, once dropped silently) is refused where the participant sees it
+        driver.fill("#comments", "x" * 24000)
+        driver.click("#submit-survey")
+        driver.wait_for_function("document.getElementById('survey-error').textContent.includes('limit is 4000')",
+                                 timeout=10000)
+        assert driver.is_visible("#survey") and "24000 characters" in driver.inner_text("#survey-error")
         driver.fill("#comments", "the beeps were loud")
         driver.click("#submit-survey")
         th.join(timeout=30)

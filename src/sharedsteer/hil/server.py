@@ -204,6 +204,10 @@ class AccessPolicy:
 
     def check(self, path: str, headers, *, websocket: bool) -> tuple[int, str] | None:
         """None when the request may proceed, else ``(HTTP status, reason)``."""
+        if hasattr(headers, "get_all"):  # websockets' Headers: a repeated header is ambiguous, refuse it
+            for name in ("Host", "Origin", "Cookie"):
+                if len(headers.get_all(name)) > 1:
+                    return 400, f"more than one {name} header"
         if not self.host_ok(headers.get("Host")):
             return 421, f"Host {str(headers.get('Host'))[:80]!r} is not this server; open the URL the command printed"
         origin = headers.get("Origin")
@@ -463,7 +467,8 @@ def _serve(sock, host: str, port: int, token: str, hostnames: tuple) -> None:  #
 
     def plain(status: int, text: str) -> Response:
         body = (text + "\n").encode()
-        return Response(status, {403: "Forbidden", 404: "Not Found", 421: "Misdirected Request"}.get(status, "Error"),
+        return Response(status, {400: "Bad Request", 403: "Forbidden", 404: "Not Found",
+                                 421: "Misdirected Request"}.get(status, "Error"),
                         Headers([("Content-Type", "text/plain; charset=utf-8"), ("Content-Length", str(len(body))),
                                  ("Cache-Control", "no-store")]), body)
 

@@ -168,15 +168,37 @@ form.onsubmit = (e) => {
     answers[el.dataset.item] = Number(c.value);
   }
   answers.comments = document.getElementById("comments").value;
+  document.getElementById("survey-error").textContent = "";
   link.send({ type: "survey", answers: answers });
-  form.style.display = "none";
+  // the form stays until the session has saved the answers (status leaves "survey"); a
+  // refused answer comes back as an error shown in the form
+  document.getElementById("survey-sent").textContent = "sent...";
 };
+const comments = document.getElementById("comments");
+comments.oninput = () => {
+  document.getElementById("comment-count").textContent = comments.value.length + " / " + comments.dataset.limit;
+};
+function surveyProblem(text) {
+  document.getElementById("survey-sent").textContent = "";
+  document.getElementById("survey-error").textContent = text || "";
+}
+function surveyDraft(draft) {  // answers kept from an earlier, unsaved attempt
+  if (!draft) return;
+  for (const [k, v] of Object.entries(draft)) {
+    if (k === "comments") { if (!comments.value) comments.value = v; continue; }
+    const el = form.querySelector(`input[name="${k}"][value="${v}"]`);
+    if (el && !form.querySelector(`input[name="${k}"]:checked`)) el.checked = true;
+  }
+  comments.oninput();
+}
 
 const link = sharedsteerConnect((m) => {
   if (m.type === "scene") { scene = m; prepare(m); document.getElementById("wait").style.display = "none"; }
   else if (m.type === "frame") { frame = m; dashboard(m); }
+  else if (m.type === "error") { if (m.request === "survey") surveyProblem(m.message); }
   else if (m.type === "status") {
     form.style.display = m.state === "survey" ? "block" : "none";
+    if (m.state === "survey") { surveyDraft(m.draft); if (m.error) surveyProblem(m.error); }
     const w = document.getElementById("wait");
     w.style.display = m.state === "running" || m.state === "survey" ? "none" : "block";
     w.textContent = m.message || (m.state === "break" ? "break" : "waiting for the operator...");
