@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import sqlite3
-import subprocess
-import sys
 
 import pytest
 from hypothesis import given, settings
@@ -99,13 +97,17 @@ def test_an_unsaved_answer_is_kept_and_asked_again_on_resume(tmp_path):
         _session(study, out, lambda p, problem: GOOD)
 
 
-def test_session_cli_survives_a_survey_file_holding_a_list(tmp_path):
+def test_a_survey_file_is_read_once_and_refused_answers_stay_pending(tmp_path):
+    """``session --survey FILE``: a file cannot answer again, so refused answers leave the
+    survey pending (the run above shows the session then finishes and asks again on resume)."""
+    from types import SimpleNamespace
+
+    from sharedsteer.cli.session import _survey_source
+
     answers = tmp_path / "answers.json"
     answers.write_text("[4, 3, 5, 2]")
-    r = subprocess.run([sys.executable, "-m", "sharedsteer.cli.main", "session", str(_study(tmp_path)), "--out",
-                        str(tmp_path / "s"), "--wheel", "keyboard", "--ui-port", "0", "--survey", str(answers),
-                        "--duration", "1", "--break-seconds", "0", "--no-training", "--storm-misses", "1000000",
-                        "--json"], capture_output=True, text=True, timeout=180)
-    assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
-    summary = json.loads(r.stdout[r.stdout.index("{"):])
-    assert summary["completed"] == ["P01-T01"] and summary["survey_pending"] is True
+    source = _survey_source(SimpleNamespace(survey=str(answers)), None)
+    assert source("P01", None) == [4, 3, 5, 2] and source("P01", "survey answers must be ...") is None
+    answers.write_text("{not json")
+    with pytest.raises(InputError, match="--survey .*JSON"):
+        _survey_source(SimpleNamespace(survey=str(answers)), None)
