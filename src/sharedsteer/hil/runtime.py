@@ -393,7 +393,7 @@ class SafetyMonitor(Component):
     def update(self, time, u):
         self._now = time
         if not self.reason:
-            if u["device_fault"]:
+            if u.get("device_fault"):  # optional: a caller outside a diagram may leave it out
                 self.reason = f"device fault: {u['device_fault']}"
             elif u["device_lost"]:
                 self.reason = "device lost (no wheel packet for 50 ms)"
