@@ -384,7 +384,8 @@ def resolve_udp(host: str, port: int) -> tuple:
         info = socket.getaddrinfo(host, int(port), 0, socket.SOCK_DGRAM)
     except (socket.gaierror, UnicodeError) as exc:
         raise InputError(f"--host {host}: cannot resolve it ({exc}); give an IP address such as 127.0.0.1") from None
-    family, _, _, _, addr = info[0]
+    # IPv4 first: "localhost" often resolves to ::1 first, and both ends must agree
+    family, _, _, _, addr = sorted(info, key=lambda i: i[0] != socket.AF_INET)[0]
     return family, addr
 
 
