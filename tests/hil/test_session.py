@@ -97,7 +97,7 @@ def test_kill_mid_trial_and_resume_at_the_interrupted_trial(tmp_path):
         mtime = os.stat(log1).st_mtime_ns
 
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-        assert r.returncode == 0, r.stderr
+        assert r.returncode == 0, r.stdout + r.stderr
         summary = json.loads(r.stdout)
     finally:
         emu.terminate()
