@@ -267,3 +267,33 @@ def test_key_from_file_or_environment(tmp_path):
         load_rig_key(tmp_path / "missing.key", environ={})
     w = UdpWheel(0, host="0.0.0.0", key=b"k" * 16)  # off loopback with a key: allowed
     w.close()
+
+
+def _cli(*args, env=None, timeout=120):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "sharedsteer.cli.main", *args], capture_output=True, text=True,
+                          timeout=timeout, env=env)
+
+
+def test_cli_key_plumbing_and_refusals(tmp_path):
+    key = tmp_path / "rig.key"
+    key.write_text("cd" * 16)
+    os.chmod(key, 0o644)
+    r = _cli("drive", "--scheme", "manual", "--wheel", "udp", "--rig-key-file", str(key), "--out",
+             str(tmp_path / "x.parquet"))
+    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0 and "chmod 600" in r.stderr
+    env = {k: v for k, v in os.environ.items() if k != "SHAREDSTEER_RIG_KEY"}
+    r = _cli("rig-emulator", "--port", "28600", "--host", "192.0.2.1", "--duration", "1", env=env)
+    assert r.returncode == 2 and "without a key" in r.stderr and "Traceback" not in r.stderr
+    os.chmod(key, 0o600)
+    wheel = UdpWheel(0, key=b"cd" * 16)
+    try:  # the emulator reads the key file; the simulator with the same key takes its packets
+        emu = _cli("rig-emulator", "--port", str(wheel.port), "--duration", "1.5", "--rig-key-file", str(key),
+                   "--json", timeout=120)
+        wheel.poll()
+    finally:
+        wheel.close()
+    assert emu.returncode == 0, emu.stderr
+    assert wheel.received > 0 and wheel.rejected == 0 and wheel.peer is not None

@@ -111,3 +111,10 @@ def test_a_survey_file_is_read_once_and_refused_answers_stay_pending(tmp_path):
     answers.write_text("{not json")
     with pytest.raises(InputError, match="--survey .*JSON"):
         _survey_source(SimpleNamespace(survey=str(answers)), None)
+
+
+def test_the_survey_form_states_the_same_comment_limit():
+    from sharedsteer.hil.server import STATIC
+
+    html = (STATIC / "driver.html").read_text()
+    assert f'data-limit="{COMMENT_LIMIT}"' in html and f"at most {COMMENT_LIMIT} characters" in html
