@@ -468,12 +468,14 @@ def _serve(sock, host: str, port: int, token: str, hostnames: tuple) -> None:  #
     def plain(status: int, text: str) -> Response:
         body = (text + "\n").encode()
         return Response(status, {400: "Bad Request", 403: "Forbidden", 404: "Not Found",
-                                 421: "Misdirected Request"}.get(status, "Error"),
+                                 421: "Misdirected Request", 503: "Service Unavailable"}.get(status, "Error"),
                         Headers([("Content-Type", "text/plain; charset=utf-8"), ("Content-Length", str(len(body))),
                                  ("Cache-Control", "no-store")]), body)
 
     async def process_request(connection, request):
         path = urlsplit(request.path).path
+        if not policy:  # the port is known a moment after the socket listens
+            return plain(503, "starting; try again")
         refused = policy[0].check(request.path, request.headers, websocket=path == "/ws")
         if refused is not None:
             return plain(*refused)
