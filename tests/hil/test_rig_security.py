@@ -126,6 +126,31 @@ def test_a_sequence_jump_of_2_pow_31_is_dropped_and_later_packets_still_taken(wh
         rig.close()
 
 
+def test_the_emulator_keeps_taking_torque_after_a_jump_of_2_pow_31():
+    """The issue's case on the rig's side: after the jump the rig dropped every later packet and
+    zeroed its motor while the simulator was never told."""
+    sim = _udp()
+    emu = RigEmulator(sim.getsockname()[1], hands_off=True, key=KEY)
+    result = {}
+    th = threading.Thread(target=lambda: result.update(stats=emu.run(1.5)))
+    try:
+        th.start()
+        wp = decode_wheel(sim.recv(128), KEY)
+        emu_addr = ("127.0.0.1", emu.sock.getsockname()[1])
+        sim.sendto(TorquePacket(1, wp.sequence, wp.send_time, 1.0).encode(KEY), emu_addr)
+        sim.sendto(TorquePacket(1 + 2**31, wp.sequence, wp.send_time, 1.0).encode(KEY), emu_addr)
+        for k in range(2, 150):
+            sim.sendto(TorquePacket(k, wp.sequence, wp.send_time, 1.0).encode(KEY), emu_addr)
+            time.sleep(0.001)
+        th.join(timeout=10)
+    finally:
+        emu.close()
+        sim.close()
+    stats = result["stats"]
+    assert stats.stale == 1 and stats.torque_packets == 149 and stats.max_abs_torque == 1.0
+    assert stats.resyncs == 0 and not stats.safe_state
+
+
 def test_sequence_window_wraps_and_resynchronises_only_a_lost_stream():
     w = SequenceWindow(window=1024)
     assert w.accept(5, 2**32 - 2, stream_lost=True) == "first"
