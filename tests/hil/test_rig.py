@@ -73,6 +73,9 @@ def test_bad_wheel_packets_are_rejected(mutate, message):
         decode_torque(good, KEY)  # a wheel packet is not a torque packet
     with pytest.raises(PacketError, match="tag does not verify"):
         decode_wheel(good, b"another key of at least 16 bytes")
+    v1 = struct.pack("<2sBBIdddI", b"SW", 1, 1, 7, 0.0, 0.1, 0.0, 0)  # a version 1 rig is told why
+    with pytest.raises(PacketError, match="version 1 is not supported"):
+        decode_wheel(v1, KEY)
 
 
 def test_sequence_arithmetic_wraps():

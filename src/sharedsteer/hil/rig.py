@@ -224,7 +224,8 @@ class TorquePacket:
 
 
 def _check(data: bytes, size: int, kind: int, key: bytes, what: str) -> None:
-    if len(data) != size:
+    # the version before the size, so that a version 1 rig (36-byte packets) is told why
+    if len(data) < 4:
         raise PacketError(f"{what} packet must be {size} bytes, got {len(data)}")
     if data[:2] != MAGIC:
         raise PacketError(f"{what} packet magic must be {MAGIC!r}, got {bytes(data[:2])!r}")
@@ -233,6 +234,8 @@ def _check(data: bytes, size: int, kind: int, key: bytes, what: str) -> None:
                           f"{PROTOCOL_VERSION}); update the rig firmware or the simulator")
     if data[3] != kind:
         raise PacketError(f"{what} packet kind must be {kind}, got {data[3]}")
+    if len(data) != size:
+        raise PacketError(f"{what} packet must be {size} bytes, got {len(data)}")
     body = size - TAG_SIZE
     if not hmac.compare_digest(_tag(key, data[:body]), data[body:]):
         raise PacketError(f"{what} packet tag does not verify (wrong key or altered packet)")
