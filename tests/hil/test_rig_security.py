@@ -77,6 +77,10 @@ def test_without_the_key_nothing_is_taken_not_even_the_first_packet(wheel):
         _stream(intruder, addr, range(20, 30), key=LOOPBACK_KEY, angle=3.0)  # the public key is not this key
         _pump(wheel, lambda: wheel.rejected == 29)
         assert wheel.peer is None and wheel.poll() is None and wheel.command(5.0) == 0.0
+        from sharedsteer.hil.runtime import wait_for_device
+
+        with pytest.raises(InputError, match="29 refused, the last because: wheel packet tag does not verify"):
+            wait_for_device(wheel, 0.05)
         _stream(rig, addr, [1], angle=0.2)  # the rig with the key is pinned, not the intruder
         _pump(wheel, lambda: wheel.received == 1)
         assert wheel.peer == rig.getsockname() and wheel.read()[0] == 0.2

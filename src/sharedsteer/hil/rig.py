@@ -439,6 +439,7 @@ class UdpWheel:
         self.received_at = math.nan
         self.fault = ""
         self.rejected = 0
+        self.last_rejection = ""
         self.foreign = 0
         self.received = 0
         self.out_of_window = 0
@@ -469,8 +470,9 @@ class UdpWheel:
                 continue
             try:
                 pkt = decode_wheel(data, self.key)
-            except PacketError:
+            except PacketError as exc:
                 self.rejected += 1
+                self.last_rejection = str(exc)  # why, for the operator (a wrong key, an old rig)
                 continue
             now = self.clock()
             verdict = self.window.accept(pkt.session, pkt.sequence, stream_lost=self.watchdog.expired(now))
