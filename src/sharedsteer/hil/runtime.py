@@ -667,9 +667,11 @@ def wait_for_device(wheel, timeout: float = 10.0) -> None:
     while wheel.poll() is None:
         if _time.monotonic() > deadline:
             if getattr(wheel, "rejected", 0):
+                why = wheel.last_rejection
+                fix = ("; give the rig and the simulator the same key (--rig-key-file or SHAREDSTEER_RIG_KEY)"
+                       if "tag" in why else "")
                 raise InputError(f"no valid wheel packet on UDP port {wheel.port} within {timeout:.0f} s: "
-                                 f"{wheel.rejected} refused, the last because: {wheel.last_rejection}; give the rig "
-                                 "and the simulator the same key (--rig-key-file or SHAREDSTEER_RIG_KEY)")
+                                 f"{wheel.rejected} refused, the last because: {why}{fix}")
             raise InputError(f"no wheel packets on UDP 127.0.0.1:{wheel.port} within {timeout:.0f} s; start the "
                              f"rig, or `sharedsteer rig-emulator --port {wheel.port}`")
         _time.sleep(0.002)
