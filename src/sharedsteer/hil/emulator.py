@@ -32,7 +32,7 @@ import numpy as np
 from sharedsteer.errors import InputError, require_positive
 from sharedsteer.hil.rig import (BUTTON_RED, DEFAULT_PORT, FLAG_RESYNC, FLAG_SAFE_STATE, MAX_DRAIN, RESYNC_ANNOUNCE,
                                  WATCHDOG_TIMEOUT_S, PacketError, RigLimits, SequenceWindow, Watchdog, WheelPacket,
-                                 check_rig_host, decode_torque, new_session, resolve_udp)
+                                 check_rig_host, decode_torque, is_loopback, new_session, resolve_udp)
 from sharedsteer.models.steering import SteeringParams, steering_step
 from sharedsteer.params import as_kernel
 
@@ -137,8 +137,7 @@ class RigEmulator:
         self.watchdog_timeout = watchdog_timeout
         self.session = new_session()
         self.sock = socket.socket(family, socket.SOCK_DGRAM)
-        loopback = self.address[0] in ("127.0.0.1", "::1")
-        self.sock.bind((self.address[0] if loopback else "", 0))
+        self.sock.bind((self.address[0] if is_loopback(self.address[0]) else "", 0))
         self.sock.setblocking(False)
         self.angle = 0.0
         self.rate = 0.0
