@@ -106,8 +106,12 @@ def _keep_pending(out: Path, participant: str, raw: Any, problem: str | None) ->
     """Keep what the participant sent, before any check, until it is saved in the catalog."""
     path = _pending_path(out, participant)
     path.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps({"participant": participant, "answers": raw, "problem": problem, "received": _time.time()},
-                      default=repr)
+    try:
+        text = json.dumps({"participant": participant, "answers": raw, "problem": problem,
+                           "received": _time.time()}, default=repr)
+    except (ValueError, RecursionError):  # a circular or absurdly deep object from a scripted source
+        text = json.dumps({"participant": participant, "answers": repr(raw)[:10000], "problem": problem,
+                           "received": _time.time()})
     if len(text) > 1_000_000:  # bounded: a huge payload is noted, not kept whole
         text = json.dumps({"participant": participant, "answers": None, "problem": problem,
                            "received": _time.time(), "note": f"payload of {len(text)} characters not kept"})
