@@ -44,6 +44,22 @@ def test_comments_up_to_the_limit_are_kept_whole_and_longer_ones_refused():
             check_survey(bad)
 
 
+def test_pending_answers_are_stored_whatever_they_are(tmp_path):
+    from sharedsteer.hil.session import _keep_pending
+
+    circular = []
+    circular.append(circular)
+    deep = x = []
+    for _ in range(100000):
+        x.append([])
+        x = x[0]
+    for raw in (circular, deep, {"comments": "w" * 2_000_000}, [1, {"a": None}]):
+        _keep_pending(tmp_path, "P01", raw, None)
+        kept = json.loads((tmp_path / "survey" / "P01.pending.json").read_text())
+        assert kept["participant"] == "P01" and (kept["answers"] == raw or "note" in kept)
+    assert survey_draft(tmp_path, "P01") == {}
+
+
 def _study(tmp_path):
     study = tmp_path / "one.toml"
     study.write_text(STUDY)

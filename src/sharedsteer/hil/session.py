@@ -109,9 +109,9 @@ def _keep_pending(out: Path, participant: str, raw: Any, problem: str | None) ->
     try:
         text = json.dumps({"participant": participant, "answers": raw, "problem": problem,
                            "received": _time.time()}, default=repr)
-    except (ValueError, RecursionError):  # a circular or absurdly deep object from a scripted source
-        text = json.dumps({"participant": participant, "answers": repr(raw)[:10000], "problem": problem,
-                           "received": _time.time()})
+    except (ValueError, RecursionError):  # circular or absurdly deep (only a scripted source can send it)
+        text = json.dumps({"participant": participant, "answers": None, "problem": problem,
+                           "received": _time.time(), "note": f"a {type(raw).__name__} that cannot be stored"})
     if len(text) > 1_000_000:  # bounded: a huge payload is noted, not kept whole
         text = json.dumps({"participant": participant, "answers": None, "problem": problem,
                            "received": _time.time(), "note": f"payload of {len(text)} characters not kept"})
