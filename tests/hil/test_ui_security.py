@@ -104,10 +104,15 @@ def test_invalid_messages_are_answered_with_an_error_and_valid_ones_pass(server)
         ws.send(json.dumps({"type": "input", "steer": -0.5, "button": True}))
         deadline = time.monotonic() + 5
         got = []
-        while len(got) < 2 and time.monotonic() < deadline:
+        while len(got) < 4 and time.monotonic() < deadline:
             got += hub.take_requests()
             time.sleep(0.01)
-    assert got == [{"type": "operator", "action": "next"}, {"type": "input", "steer": -0.5, "button": 1}]
+    # refused survey answers reach the session too (it keeps them on disk and asks again); no
+    # other invalid message reaches the simulation
+    assert got == [{"type": "survey", "answers": [4, 4, 4, 4]},
+                   {"type": "survey", "answers": {"comments": "y" * 24000}}, {"type": "operator", "action": "next"}, {"type": "input", "steer": -0.5, "button": 1}]
+    assert hub.wait_for_survey(timeout=1) == [4, 4, 4, 4]
+    assert hub.wait_for_survey(timeout=1) == {"comments": "y" * 24000}
     # the simulation side checks too: anything posted that is not a valid request is dropped
     before = hub.invalid
     for m in ([1], {"type": "input", "steer": float("nan")}, {"type": "operator"}, "x", {1: 2}):

@@ -522,7 +522,12 @@ def _serve(sock, host: str, port: int, token: str, hostnames: tuple) -> None:  #
                     checked = validate_request(msg)
                 except InputError as exc:
                     await reply_error(ws, str(exc), kind if isinstance(kind, str) else None)
-                    continue
+                    try:  # refused survey answers still go to the session, which keeps them on disk
+                        checked = validate_request(msg, survey_content=False) if kind == "survey" else None
+                    except InputError:
+                        checked = None
+                    if checked is None:
+                        continue
                 try:
                     sock.send(json.dumps(checked).encode())
                 except OSError:
