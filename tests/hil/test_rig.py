@@ -138,6 +138,7 @@ def test_udp_wheel_keeps_newest_rejects_garbage_and_zeroes_torque_when_lost():
 def _pi_loop(wheel: UdpWheel, duration: float, setpoint: float, *, stop_after: float | None = None):
     """The simulator's side of a closed loop: PI law eq. 2.3 on the device angle, paced at 1 kHz."""
     kp, ki = 40.0, 80.0
+    pi_law_step.numeric(0.0, 0.0, 0.0, 0.0, 0.001, kp, ki, 1e-3, 5.0, 66.0)  # compile before the clock starts
     integral, count = 0.0, 0.0
     t0 = time.perf_counter()
     k = 0

@@ -163,12 +163,17 @@ def test_sequence_window_wraps_and_resynchronises_only_a_lost_stream():
     assert serial_distance(2, 2**32 - 2) == 4 and newer(0, 2**32 - 1) and not newer(2**31, 0)
     assert w.accept(5, 2, stream_lost=False) == "drop"            # duplicate / replay
     assert w.accept(5, 1, stream_lost=False) == "drop"            # older
-    assert w.accept(5, 5000, stream_lost=False) == "drop"         # too far while live
+    assert w.accept(5, 5000, stream_lost=False) == "drop"         # too far while live: one stray packet
+    assert w.accept(5, 3, stream_lost=False) == "new"             # does not move the window
     assert w.accept(9, 0, stream_lost=False) == "drop"            # another session cannot displace a live one
-    assert w.accept(5, 5000, stream_lost=True) == "resync"        # after a gap that lost the stream
+    assert w.accept(5, 2**31 + 3, stream_lost=True) == "drop"     # 2^31 away: never, lost or not
+    # a far jump continued by 3 consecutive packets (a backlog the kernel partly dropped): taken
+    assert [w.accept(5, s, stream_lost=False) for s in (6000, 6001, 6002, 6003)] == ["drop", "drop", "resync",
+                                                                                      "new"]
+    assert w.accept(5, 9000, stream_lost=True) == "resync"        # after a gap that lost the stream
     assert w.accept(9, 0, stream_lost=True) == "resync"           # a restarted peer
-    assert w.accept(5, 5001, stream_lost=True) == "drop"          # the session it left: a replay
-    assert w.resyncs == 2
+    assert w.accept(5, 9001, stream_lost=True) == "drop"          # the session it left: a replay
+    assert w.resyncs == 3
 
 
 def test_a_resynchronisation_is_announced_to_the_other_side(wheel):

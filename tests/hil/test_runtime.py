@@ -238,7 +238,7 @@ def test_udp_rig_run_records_rate_and_latency(tmp_path, emulator):
         rr.close()
     finally:
         wheel.close()
-    assert res.success, res.message
+    assert res.success, (res.message, res.timing.get("device_statistics"), res.timing["deadline_misses"])
     t = res.timing
     print(json.dumps(t))
     assert t["ticks"] >= 3990

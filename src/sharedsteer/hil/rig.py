@@ -43,10 +43,11 @@ Rules each receiver applies, in this order (cheap checks first, so a flood costs
    (``rejected``); nothing of its content is used;
 4. the sequence window (:class:`SequenceWindow`): a packet of the current session is taken when
    it is 1..:data:`SEQUENCE_WINDOW` ahead of the newest (serial-number arithmetic modulo 2^32,
-   RFC 1982), otherwise dropped (``out_of_window``) - a jump of 2^31 is neither ahead nor behind
-   and is dropped, so it can never make later packets look old. A new session, or a jump ahead
-   after the stream was lost (watchdog expired), *resynchronises* the window; the receiver then
-   sets RESYNC in its next :data:`RESYNC_ANNOUNCE` packets, so the other side is told;
+   RFC 1982); one behind it, or exactly 2^31 away (neither ahead nor behind), is dropped
+   (``out_of_window``), so no packet can make later packets look old. A further jump ahead -
+   after the stream was lost (watchdog expired), or confirmed by 3 consecutive packets - or a
+   new session while the stream is lost *resynchronises* the window; the receiver then sets
+   RESYNC in its next :data:`RESYNC_ANNOUNCE` packets, so the other side is told;
 5. physical plausibility (:class:`RigLimits`): every number finite, ``|angle| <= 4 pi rad``,
    ``|rate| <= 100 rad/s`` (wheel), ``|torque| <= 66 N m`` (torque). A violation from the
    authenticated peer latches the receiver's safe state: the simulator commands zero torque with
@@ -115,8 +116,8 @@ DEFAULT_PORT = 28600
 MAX_DRAIN = 32
 """Datagrams read per tick at most (chosen: 32 times the 1 kHz packet rate of a rig)."""
 SEQUENCE_WINDOW = 1024
-"""How far ahead (packets) a sequence may jump while the stream is live (chosen: 1 s at 1 kHz,
-20 times the watchdog's 50 ms, so only a lost stream can be further behind)."""
+"""How far ahead (packets) a sequence may jump and still be in order (chosen: 1 s at 1 kHz, 20
+times the watchdog's 50 ms); a further jump is a resynchronisation (:class:`SequenceWindow`)."""
 RESYNC_ANNOUNCE = 20
 """Packets that carry RESYNC after a resynchronisation (chosen: survives a few lost packets)."""
 KEY_ENV = "SHAREDSTEER_RIG_KEY"
@@ -279,19 +280,27 @@ class SequenceWindow:
     """The receive window of one side: which (session, sequence) it takes.
 
     :meth:`accept` returns ``"new"`` (in order, 1..``window`` ahead), ``"first"`` (the first
-    packet ever), ``"resync"`` (a new session while the stream is lost, or a jump ahead after
-    it was lost) or ``"drop"``. While the stream is live, a new session or a jump beyond the
-    window is dropped: a replayed or forged stream cannot displace a live one. Sessions already
-    left are never taken again (a replay of an earlier session).
+    packet ever), ``"resync"`` or ``"drop"``. A packet behind the newest (a duplicate or a
+    replay), or exactly 2**31 away, is always dropped. A jump further ahead than ``window`` is
+    a *resynchronisation*: taken at once when the stream is lost (its watchdog expired), else
+    only once ``confirm`` consecutive packets continue it (a backlog the kernel partly dropped,
+    say), so one stray packet can never move the window. A new session (the peer restarted) is
+    taken only while the stream is lost, and a session once left never again (a replay).
     """
 
-    def __init__(self, window: int = SEQUENCE_WINDOW):
-        self.window = int(window)
+    def __init__(self, window: int = SEQUENCE_WINDOW, confirm: int = 3):
+        self.window, self.confirm = int(window), int(confirm)
         self.session: int | None = None
         self.newest: int | None = None
         self.resyncs = 0
         self.dropped = 0
         self._old_sessions: list[int] = []
+        self._candidate: int | None = None  # newest packet of a far jump awaiting confirmation
+        self._confirmed = 0
+
+    def _drop(self) -> str:
+        self.dropped += 1
+        return "drop"
 
     def accept(self, session: int, sequence: int, *, stream_lost: bool) -> str:
         if self.session is None:
@@ -299,20 +308,29 @@ class SequenceWindow:
             return "first"
         if session == self.session:
             d = serial_distance(sequence, self.newest)
-            if 0 < d <= self.window or (stream_lost and 0 < d < _HALF):
-                verdict = "new" if d <= self.window else "resync"
-                self.newest = sequence
-                self.resyncs += verdict == "resync"
-                return verdict
-            self.dropped += 1
-            return "drop"
-        if stream_lost and session not in self._old_sessions:
-            self._old_sessions = (self._old_sessions + [self.session])[-64:]
-            self.session, self.newest = session, sequence
+            if 0 < d <= self.window:
+                self.newest, self._candidate = sequence, None
+                return "new"
+            if not 0 < d < _HALF:
+                return self._drop()
+            if not stream_lost:
+                c = self._candidate
+                if c is not None and 0 < serial_distance(sequence, c) <= self.window:
+                    self._confirmed += 1
+                else:
+                    self._confirmed = 1
+                self._candidate = sequence
+                if self._confirmed < self.confirm:
+                    return self._drop()
+            self.newest, self._candidate = sequence, None
             self.resyncs += 1
             return "resync"
-        self.dropped += 1
-        return "drop"
+        if stream_lost and session not in self._old_sessions:
+            self._old_sessions = (self._old_sessions + [self.session])[-64:]
+            self.session, self.newest, self._candidate = session, sequence, None
+            self.resyncs += 1
+            return "resync"
+        return self._drop()
 
 
 class Watchdog:
