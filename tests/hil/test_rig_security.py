@@ -303,24 +303,28 @@ def test_key_from_file_or_environment(tmp_path):
     w.close()
 
 
-def _cli(*args, env=None, timeout=120):
+def _cli(*args, timeout=120):
     import subprocess
     import sys
 
     return subprocess.run([sys.executable, "-m", "sharedsteer.cli.main", *args], capture_output=True, text=True,
-                          timeout=timeout, env=env)
+                          timeout=timeout)
 
 
-def test_cli_key_plumbing_and_refusals(tmp_path):
+def test_cli_key_plumbing_and_refusals(tmp_path, capsys, monkeypatch):
     key = tmp_path / "rig.key"
     key.write_text("cd" * 16)
     os.chmod(key, 0o644)
-    r = _cli("drive", "--scheme", "manual", "--wheel", "udp", "--rig-key-file", str(key), "--out",
-             str(tmp_path / "x.parquet"))
-    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0 and "chmod 600" in r.stderr
-    env = {k: v for k, v in os.environ.items() if k != "SHAREDSTEER_RIG_KEY"}
-    r = _cli("rig-emulator", "--port", "28600", "--host", "192.0.2.1", "--duration", "1", env=env)
-    assert r.returncode == 2 and "without a key" in r.stderr and "Traceback" not in r.stderr
+    from sharedsteer.cli.main import main
+
+    assert main(["drive", "--scheme", "manual", "--wheel", "udp", "--rig-key-file", str(key), "--out",
+                 str(tmp_path / "x.parquet")]) == 2
+    err = capsys.readouterr().err
+    assert err.strip().count("\n") == 0 and "chmod 600" in err
+    monkeypatch.delenv("SHAREDSTEER_RIG_KEY", raising=False)
+    assert main(["rig-emulator", "--port", "28600", "--host", "192.0.2.1", "--duration", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "without a key" in err and "Traceback" not in err
     os.chmod(key, 0o600)
     wheel = UdpWheel(0, key=b"cd" * 16)
     try:  # the emulator reads the key file; the simulator with the same key takes its packets
