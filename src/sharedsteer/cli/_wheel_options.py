@@ -12,6 +12,9 @@ def add_wheel_options(p, *, device_timeout_default: float) -> None:
                    help="udp: a rig speaking the UDP rig protocol (or sharedsteer rig-emulator); evdev: a Linux "
                         "force-feedback wheel; keyboard: arrow keys / gamepad in the browser (needs --ui-port)")
     p.add_argument("--rig-port", type=port, default=28600, help="UDP port for --wheel udp, 1..65535 (default: 28600)")
+    p.add_argument("--rig-key-file", default=None, metavar="FILE",
+                   help="shared key of the UDP rig protocol, an owner-only file (default: $SHAREDSTEER_RIG_KEY; "
+                        "required off loopback)")
     p.add_argument("--device-timeout", type=positive_float("s"), default=device_timeout_default,
                    help=f"seconds to wait for the rig's first packet (default: {device_timeout_default:g})")
     g = p.add_argument_group("evdev wheels (docs/simulator.md, Wheels)")
@@ -62,7 +65,10 @@ def open_wheel_from_args(args, *, backend=None):
     if args.wheel == "keyboard" and getattr(args, "ui_port", None) is None:
         raise InputError("--wheel keyboard steers from the browser: add --ui-port PORT and open the driver view")
     if args.wheel != "evdev":
-        return open_wheel(args.wheel, rig_port=args.rig_port, host=args.host, token=args.token)
+        from sharedsteer.hil.rig import load_rig_key
+
+        key = load_rig_key(args.rig_key_file) if args.wheel == "udp" else None
+        return open_wheel(args.wheel, rig_port=args.rig_port, host=args.host, rig_key=key)
     from sharedsteer.hil.evdev_wheel import EvdevWheel, find_device, load_backend
 
     backend = backend or load_backend()

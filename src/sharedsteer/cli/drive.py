@@ -23,6 +23,9 @@ def _drive(args) -> int:
     from sharedsteer.cli._wheel_options import open_wheel_from_args
     from sharedsteer.hil.runtime import build_realtime_run, wait_for_device
 
+    from sharedsteer.hil.server import load_ui_token
+
+    token = load_ui_token(args.token_file)
     wheel = open_wheel_from_args(args)
     hub = None
     rr = None
@@ -30,7 +33,7 @@ def _drive(args) -> int:
         if args.ui_port is not None:
             from sharedsteer.hil.server import UiServer
 
-            hub = UiServer(port=args.ui_port, host=args.host, token=args.token)
+            hub = UiServer(port=args.ui_port, host=args.host, token=token)
             hub.start()
             print(f"driver view: {hub.url('driver')}\noperator page: {hub.url('operator')}", flush=True)
         rr = build_realtime_run(args.scenario, scheme=args.scheme, wheel=wheel, out=args.out, duration=args.duration,
@@ -52,6 +55,7 @@ def _drive(args) -> int:
         if hub is not None:
             hub.stop()
     summary = {"status": res.status, "message": res.message, "safe_state": res.safe_reason or None,
+               "stopped_by_operator": res.stopped,
                "time": res.time, "wall_time": res.wall_time, "log": res.log, "priority": priority, **res.timing}
     if args.json:
         print_json(summary)
@@ -88,8 +92,10 @@ def register(sub) -> None:
                    help="serve the browser UI on this port, 1..65535 (default: none)")
     p.add_argument("--host", type=ipv4_host, default="127.0.0.1",
                    help="IPv4 address or host name to bind, resolved once at start (default: 127.0.0.1; others "
-                        "need --token)")
-    p.add_argument("--token", default=None, help="access token, required to bind a non-loopback address")
+                        "need a rig key for --wheel udp)")
+    p.add_argument("--token-file", default=None, metavar="FILE",
+                   help="UI access token from this owner-only file (default: $SHAREDSTEER_UI_TOKEN, else a random "
+                        "one, printed in the URL)")
     p.add_argument("--storm-misses", type=positive_int(), default=50,
                    help="deadline misses within one second that trigger the safe state (default: 50)")
     p.add_argument("--wait-for-operator", action="store_true", help="start the run from the operator page")

@@ -31,6 +31,7 @@ def _emulate(args) -> int:
     import dataclasses
 
     from sharedsteer.hil.emulator import ArmProfile, RigEmulator
+    from sharedsteer.hil.rig import load_rig_key
     from sharedsteer.models.steering import SteeringParams
 
     arm = ArmProfile(arm_stiffness=args.arm_stiffness, arm_damping=args.arm_damping, amplitude=args.amplitude,
@@ -40,7 +41,8 @@ def _emulate(args) -> int:
         from sharedsteer.cli.drive import set_realtime_priority
 
         set_realtime_priority(True)
-    emu = RigEmulator(args.port, host=args.host, steering=steering, arm=arm, hands_off=args.hands_off)
+    emu = RigEmulator(args.port, host=args.host, steering=steering, arm=arm, hands_off=args.hands_off,
+                      key=load_rig_key(args.rig_key_file))
     try:
         stats = emu.run(args.duration)  # Ctrl-C / SIGINT ends it early, statistics still printed
     finally:
@@ -72,7 +74,11 @@ def register(sub) -> None:
     p.add_argument("--port", type=port, required=True,
                    help="the simulator's UDP port, 1..65535 (sharedsteer drive --rig-port)")
     p.add_argument("--host", type=ipv4_host, default="127.0.0.1",
-                   help="the simulator's IPv4 address or host name, resolved once at start (default: 127.0.0.1)")
+                   help="the simulator's IPv4 address or host name, resolved once at start (default: 127.0.0.1; "
+                        "others need a rig key)")
+    p.add_argument("--rig-key-file", default=None, metavar="FILE",
+                   help="shared key of the UDP rig protocol, an owner-only file (default: $SHAREDSTEER_RIG_KEY; "
+                        "required off loopback)")
     p.add_argument("--duration", type=positive_float("s"), default=3600.0, help="seconds to run (default: 3600)")
     p.add_argument("--arm-stiffness", type=nonnegative_float("N m/rad"), default=3.8,
                    help="K_H in N m/rad (default: 3.8, Table 3.1 MD)")

@@ -10,7 +10,7 @@ from sharedsteer.cli._common import (ipv4_host, nonnegative_float, port, positiv
 
 def _survey_source(args, hub):
     from sharedsteer.errors import InputError
-    from sharedsteer.hil.session import check_survey, terminal_survey
+    from sharedsteer.hil.session import terminal_survey
 
     if args.survey == "none":
         return None
@@ -19,7 +19,7 @@ def _survey_source(args, hub):
     if args.survey == "web":
         if hub is None:
             raise InputError("--survey web shows the survey in the driver view: add --ui-port PORT")
-        return lambda participant: hub.wait_for_survey()
+        return lambda participant, problem: hub.wait_for_survey()  # the page shows the problem
     # a JSON file of answers (scripted pilots and tests)
     try:
         with open(args.survey, encoding="utf-8") as fh:
@@ -27,7 +27,8 @@ def _survey_source(args, hub):
     except (OSError, ValueError) as exc:
         raise InputError(f"--survey {args.survey}: expected none, terminal, web or a JSON file of answers "
                          f"({type(exc).__name__})") from None
-    return lambda participant: check_survey(answers)
+    # a file cannot answer again: refused answers leave the survey pending (asked on resume)
+    return lambda participant, problem: answers if problem is None else None
 
 
 def _session(args) -> int:
@@ -35,13 +36,14 @@ def _session(args) -> int:
     from sharedsteer.cli._wheel_options import open_wheel_from_args
     from sharedsteer.hil.session import run_session
 
-    if args.wheel == "keyboard" and args.ui_port is None:
-        raise InputError("--wheel keyboard steers from the browser: add --ui-port PORT and open the driver view")
+    from sharedsteer.hil.server import load_ui_token
+
+    token = load_ui_token(args.token_file)
     server = None
     if args.ui_port is not None:
         from sharedsteer.hil.server import UiServer
 
-        server = UiServer(port=args.ui_port, host=args.host, token=args.token).start()
+        server = UiServer(port=args.ui_port, host=args.host, token=token).start()
         print(f"driver view: {server.url('driver')}\noperator page: {server.url('operator')}", flush=True)
     try:
         wheel = open_wheel_from_args(args)
@@ -61,13 +63,16 @@ def _session(args) -> int:
         if server is not None:
             server.stop()
     summary = {"participant": res.participant, "completed": res.completed, "skipped": res.skipped,
-               "recovered": res.recovered, "failed": res.failed, "survey": res.survey, "study_dir": str(args.out)}
+               "recovered": res.recovered, "failed": res.failed, "stopped": res.stopped, "survey": res.survey,
+               "survey_pending": res.survey_pending, "study_dir": str(args.out)}
     if args.json:
         print_json(summary)
     else:
         print(f"{res.participant}: {len(res.completed)} trial(s) completed now, {len(res.skipped)} done earlier, "
-              f"{len(res.failed)} failed")
-    return 1 if res.failed else 0
+              f"{len(res.failed)} failed, {len(res.stopped)} stopped by the operator")
+        if res.survey_pending:
+            print("the survey was not saved: it is asked again when the session resumes")
+    return 1 if (res.failed or res.stopped or res.survey_pending) else 0
 
 
 def register(sub) -> None:
@@ -97,8 +102,10 @@ def register(sub) -> None:
     p.add_argument("--ui-port", type=port, default=None, help="serve the browser UI on this port, 1..65535")
     p.add_argument("--host", type=ipv4_host, default="127.0.0.1",
                    help="IPv4 address or host name to bind, resolved once at start (default: 127.0.0.1; others "
-                        "need --token)")
-    p.add_argument("--token", default=None, help="access token, required to bind a non-loopback address")
+                        "need a rig key for --wheel udp)")
+    p.add_argument("--token-file", default=None, metavar="FILE",
+                   help="UI access token from this owner-only file (default: $SHAREDSTEER_UI_TOKEN, else a random "
+                        "one, printed in the URL)")
     p.add_argument("--storm-misses", type=positive_int(), default=50,
                    help="deadline misses per second that trigger the safe "
                         "state (default: 50)")
