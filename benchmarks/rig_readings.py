@@ -22,7 +22,8 @@ import pyarrow.parquet as pq
 READINGS = {"R1": 110.0 / 35.2, "R2": 7.333 / 35.2, "R4": 1.0}
 
 
-def run(reading: str, seed: int, out: str) -> dict:
+def run(reading: str, seed: int, out: str, predict_with: str = "plan") -> dict:
+    import sharedsteer.automation.ocp as ocp
     import sharedsteer.schemes.registry as registry
     from sharedsteer.scenarios.run import build_run
 
@@ -34,14 +35,17 @@ def run(reading: str, seed: int, out: str) -> dict:
         return dataclasses.replace(g, proportional_gain=g.proportional_gain * factor,
                                    integral_gain=g.integral_gain * factor)
 
+    original_settings = ocp.scheme_settings
     registry.table_2_1_gains = scaled
+    ocp.scheme_settings = lambda scheme, **kw: original_settings(scheme, predict_with=predict_with, **kw)
     try:
         build_run("ch2", scheme="automatic", seed=seed, out=out).run()
     finally:
         registry.table_2_1_gains = original
+        ocp.scheme_settings = original_settings
     t = pq.read_table(out).to_pandas()
     err = np.degrees(t.automation_setpoint - t.steering_angle)
-    return {"reading": reading, "seed": seed,
+    return {"reading": reading, "seed": seed, "predict_with": predict_with,
             "tracking_error_rms_deg": float(np.sqrt(np.mean(err ** 2))),
             "tracking_error_max_deg": float(np.max(np.abs(err))),
             "lateral_deviation_rms_m": float(np.sqrt(np.mean(t.lateral_offset ** 2))),
@@ -53,8 +57,10 @@ def main() -> None:
     ap.add_argument("--seeds", default="0,1")
     ap.add_argument("--readings", default="R1,R2,R4")
     ap.add_argument("--out", default="/tmp")
+    ap.add_argument("--predict-with", default="plan", choices=("plan", "measured"),
+                    help="how the NMPC predicts the state at delivery (NMPCSettings.predict_with)")
     a = ap.parse_args()
-    rows = [run(r, int(s), f"{a.out}/rig_reading_{r}_{s}.parquet")
+    rows = [run(r, int(s), f"{a.out}/rig_reading_{r}_{s}.parquet", a.predict_with)
             for r in a.readings.split(",") for s in a.seeds.split(",")]
     print(json.dumps(rows, indent=1))
 
