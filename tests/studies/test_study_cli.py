@@ -34,7 +34,8 @@ def test_study_run_prints_the_hit_table_and_status_reads_the_directory(tmp_path,
 
     assert main(["study", "status", str(tmp_path), "--json"]) == 0
     status = json.loads(capsys.readouterr().out)
-    assert status["trials"] == {"pending": 0, "running": 0, "completed": 15, "failed": 0}
+    assert status["trials"] == {"pending": 0, "running": 0, "completed": 15, "failed": 0, "bad": 0}
+    assert status["bad"] == [] and status["runner"] is None
     assert status["summary"] == summary
 
 

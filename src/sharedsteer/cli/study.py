@@ -8,7 +8,9 @@ after this one (``study_report.py``) finds the ``study`` parser already in place
 from __future__ import annotations
 
 import argparse
+import functools
 import json
+import sys
 from pathlib import Path
 
 from sharedsteer.cli._common import print_json
@@ -42,6 +44,23 @@ def _print_failures(study_dir: Path, limit: int = 10) -> None:
         print(f"  {int(skipped.sum())} more not run after a failure earlier in their session")
 
 
+def one_line_io_errors(command):
+    """A command that turns :class:`~sharedsteer.studies.runner.StudyIOError` (a full disk, a lost
+    file system) into its one-line message and exit status 2, never a traceback."""
+
+    @functools.wraps(command)
+    def run(args) -> int:
+        from sharedsteer.studies.runner import StudyIOError
+
+        try:
+            return command(args)
+        except StudyIOError as exc:
+            print(f"sharedsteer: error: {exc}", file=sys.stderr)
+            return 2
+
+    return run
+
+
 def _run(args) -> int:
     from sharedsteer.studies.protocol import load_study
     from sharedsteer.studies.runner import run_study
@@ -63,7 +82,7 @@ def _run(args) -> int:
 
 
 def _status(args) -> int:
-    from sharedsteer.studies.catalog import connect, read_identity, status_counts, trials_frame
+    from sharedsteer.studies.catalog import connect, read_identity, trials_frame, verified_status
     from sharedsteer.studies.summary import hit_table
 
     study_dir = Path(args.dir)
@@ -72,7 +91,8 @@ def _status(args) -> int:
         identity = read_identity(conn)
     finally:
         conn.close()
-    counts = status_counts(study_dir)
+    state = verified_status(study_dir)  # every completed trial's log checked against the catalog
+    counts, bad, runner = state["counts"], state["bad"], state["runner"]
     runs = trials_frame(study_dir)
     summary_path = study_dir / "summary.json"
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else None
@@ -80,15 +100,28 @@ def _status(args) -> int:
         failed = runs[runs["status"] == "failed"][["run_id", "error"]].to_dict("records")
         print_json({"study": identity.get("study"), "seed": identity.get("seed"),
                     "participants": identity.get("participants"), "trials": counts,
+                    "bad": [{"run_id": r, "reason": why} for r, why in sorted(bad.items())],
+                    "runner": None if runner is None else {"pid": runner.pid, "host": runner.host,
+                                                           "started": runner.started},
+                    "interrupted": state["interrupted"],
                     "by_kind": runs.groupby(["kind", "status"]).size().unstack(fill_value=0).to_dict("index"),
                     "failed": failed, "summary": summary})
         return 0
     total = sum(counts.values())
     print(f"{identity.get('study')} (seed {identity.get('seed')}, {identity.get('participants')} participants): "
           f"{total} trials: " + ", ".join(f"{counts[s]} {s}" for s in counts))
+    print(f"  runner: {runner.describe()}" if runner is not None else "  runner: none")
+    if state["interrupted"]:
+        print(f"  {state['interrupted']} trials were left running by a runner that is gone; counted pending "
+              f"(rerun to continue)")
     for kind, group in runs.groupby("kind"):
-        done = int((group["status"] == "completed").sum())
+        done = int((group["status"] == "completed").sum() - sum(r in bad for r in group["run_id"]))
         print(f"  {kind}: {done}/{len(group)} completed")
+    for run_id, why in sorted(bad.items())[:10]:
+        print(f"  bad {run_id}: {why}")
+    if bad:
+        print(f"  {len(bad)} completed trials have a bad log; they are not counted and run again on the next "
+              f"`study run`")
     _print_failures(study_dir)
     if summary and summary.get("conditions"):
         print("obstacle hits (hits/obstacles):")
@@ -143,7 +176,7 @@ def register(sub) -> None:
                    help="run every trial on its own instead of each participant's trials in order with "
                         "its state carried (the study's [session] carry_state)")
     add_executor_options(r)
-    r.set_defaults(func=_run)
+    r.set_defaults(func=one_line_io_errors(_run))
 
     s = commands.add_parser("status", help="trial counts, failures and hits of a study directory",
                             description="Read a study directory's catalog (also while the study runs).")

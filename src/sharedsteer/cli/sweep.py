@@ -35,7 +35,7 @@ def _sweep(args) -> int:
 
 
 def register(sub) -> None:
-    from sharedsteer.cli.study import add_executor_options
+    from sharedsteer.cli.study import add_executor_options, one_line_io_errors
 
     p = sub.add_parser(
         "sweep", help="hit rate against automation authority over a parameter grid (Fig. 3.1)",
@@ -54,4 +54,4 @@ def register(sub) -> None:
                         "(default: coupled)")
     p.add_argument("--out", required=True, help="sweep directory")
     add_executor_options(p)
-    p.set_defaults(func=_sweep)
+    p.set_defaults(func=one_line_io_errors(_sweep))

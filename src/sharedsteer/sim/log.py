@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -75,7 +77,60 @@ def recover(partial: str | Path, out: str | Path | None = None, *, extra_metadat
     md.update(extra_metadata or {"status": "recovered"})
     table = table.replace_schema_metadata({METADATA_KEY: json.dumps(md, default=str).encode()})
     out = Path(out) if out else p.with_name(p.name[: -len(".partial")])
-    pq.write_table(table, out, compression="zstd")
+    write_table_atomic(table, out)
+    return out
+
+
+TEMP_SUFFIX = ".tmp"
+
+
+def temp_path(path: str | Path) -> Path:
+    """A fresh temporary name beside ``path`` (same directory, so the rename is atomic):
+    ``.<name>.<pid>-<random>.tmp``, hidden and never matching ``*.parquet``."""
+    p = Path(path)
+    return p.with_name(f".{p.name}.{os.getpid()}-{uuid.uuid4().hex[:8]}{TEMP_SUFFIX}")
+
+
+def fsync_directory(directory: str | Path) -> None:
+    """Make a rename in ``directory`` durable (where the OS allows opening a directory)."""
+    try:
+        fd = os.open(str(directory), os.O_RDONLY)
+    except OSError:  # not supported on this platform or file system: the rename is still atomic
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def write_table_atomic(table: pa.Table, path: str | Path, *, compression: str = "zstd") -> Path:
+    """Write ``table`` as the Parquet file ``path`` so that ``path`` is either absent, the old
+    file, or the whole new file, never a part of it.
+
+    The table goes to a temporary file in the same directory, which is fsync'ed and renamed
+    over ``path`` (``os.replace``, atomic on POSIX); the directory is fsync'ed after. On any
+    error (a full disk: ``OSError`` with ``errno.ENOSPC``) the temporary file is removed and the
+    error propagates; ``path`` is untouched.
+    """
+    out = Path(path)
+    tmp = temp_path(out)
+    try:
+        pq.write_table(table, tmp, compression=compression)
+        fd = os.open(str(tmp), os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, out)
+    except BaseException:
+        try:
+            tmp.unlink()
+        except FileNotFoundError:
+            pass
+        raise
+    fsync_directory(out.parent)
     return out
 
 

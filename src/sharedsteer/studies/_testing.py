@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from sharedsteer.scenarios.scenario import ObstacleSchedule
+from sharedsteer.sim.log import write_table_atomic
 
 CALLS_FILE = "calls.txt"
 
@@ -48,7 +48,7 @@ def _write_log(out_dir: str, run_id: str, rng: np.random.Generator) -> str:
     rel = f"logs/{run_id}.parquet"
     t = np.arange(0.0, 1.0, 0.1)
     table = pa.table({"time": t, "lateral_offset": rng.normal(0.0, 0.1, t.size)})
-    pq.write_table(table, Path(out_dir) / rel)
+    write_table_atomic(table, Path(out_dir) / rel)
     return rel
 
 
@@ -151,3 +151,63 @@ def terminating_trial(trial: dict, out_dir: str) -> dict:
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(1.0)  # the signal handler runs before this returns
     return fake_trial(trial, out_dir)
+
+
+def full_disk_trial(trial: dict, out_dir: str) -> dict:
+    """:func:`fake_trial`, except that the log writer of the trial with ``trial_index == 3`` meets
+    a full disk: Parquet writing stops after a partial file with ``OSError(ENOSPC)``."""
+    if trial["trial_index"] != 3:
+        return fake_trial(trial, out_dir)
+    import errno
+    from unittest import mock
+
+    import pyarrow.parquet as pq
+
+    real = pq.write_table
+
+    def write_until_full(table, where, **kwargs):
+        real(table, where, **kwargs)
+        with open(where, "r+b") as f:  # what a full disk leaves: the first bytes only
+            f.truncate(64)
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(where))
+
+    with mock.patch.object(pq, "write_table", write_until_full):
+        return fake_trial(trial, out_dir)
+
+
+def slow_trial(trial: dict, out_dir: str) -> dict:
+    """A trial that runs for 30 s, appending a line every 20 ms to ``heartbeat-<pid>.txt``: a
+    worker that outlives its runner shows up as a growing file (and a live pid)."""
+    _record_call(out_dir, f"{trial['run_id']}:{os.getpid()}")
+    beat = Path(out_dir) / f"heartbeat-{os.getpid()}.txt"
+    for i in range(1500):
+        with open(beat, "a") as f:
+            f.write(f"{trial['run_id']} {i}\n")
+        time.sleep(0.02)
+    return fake_trial(trial, out_dir)
+
+
+def recorded_trial(trial: dict, out_dir: str) -> dict:
+    """:func:`fake_trial` whose log is written by the real :class:`~sharedsteer.sim.recorder.Recorder`
+    (a ``.partial`` stream flushed every recorded second, then the atomic Parquet write), over
+    about 0.15 s of wall time: long enough for a kill to land inside a trial or its log write.
+
+    The log is deterministic in the trial's seed (no wall-clock values), so a rerun rewrites it
+    bit for bit.
+    """
+    from sharedsteer.sim.recorder import Recorder
+
+    _record_call(out_dir, trial["run_id"])
+    result = _fake_result(trial, out_dir)
+    rng = np.random.default_rng([trial["seed"], 7])
+    rec = Recorder(Path(out_dir) / result["log"], ["lateral_offset", "steering_angle"],
+                   metadata={"run_id": trial["run_id"], "seed": trial["seed"], "scheme": trial["scheme"]},
+                   period=0.01, flush_seconds=1.0)
+    rec.reset(None)
+    for k in range(600):  # 6 s at 100 Hz: six flushed batches
+        rec.update(k * 0.01, {"lateral_offset": float(rng.normal(0.0, 0.1)),
+                              "steering_angle": float(np.sin(k * 0.01))})
+        if k % 100 == 99:
+            time.sleep(0.02)
+    rec.close("terminated")
+    return result

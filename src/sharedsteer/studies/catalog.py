@@ -65,7 +65,10 @@ CREATE TABLE IF NOT EXISTS trials (
     log TEXT,
     started REAL,
     finished REAL,
-    wall_time REAL
+    wall_time REAL,
+    log_rows INTEGER,
+    log_size INTEGER,
+    log_sha256 TEXT
 );
 CREATE TABLE IF NOT EXISTS obstacles (
     run_id TEXT NOT NULL REFERENCES trials(run_id),
@@ -113,7 +116,28 @@ def connect(study_dir: str | Path, *, create: bool = False) -> sqlite3.Connectio
     conn.execute("PRAGMA foreign_keys=ON")
     if create:
         conn.executescript(_SCHEMA)
+        _add_missing_columns(conn)
     return conn
+
+
+# columns added after the first release; a catalog written before gets them on its next run
+_ADDED_COLUMNS = {"trials": (("log_rows", "INTEGER"), ("log_size", "INTEGER"), ("log_sha256", "TEXT"))}
+
+
+def _add_missing_columns(conn: sqlite3.Connection) -> None:
+    for table, columns in _ADDED_COLUMNS.items():
+        have = {row[1] for row in conn.execute(f"PRAGMA table_info({table})")}
+        for name, kind in columns:
+            if name not in have:
+                conn.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
+
+
+def study_dir_of(conn: sqlite3.Connection) -> Path:
+    """The study directory of an open catalog."""
+    for _, name, file in conn.execute("PRAGMA database_list"):
+        if name == "main" and file:
+            return Path(file).parent
+    raise ValueError("the catalog connection is not to a file")
 
 
 class _Transaction:
@@ -206,13 +230,51 @@ def reset_interrupted(conn: sqlite3.Connection) -> int:
         return cur.rowcount
 
 
+def verify_completed(conn: sqlite3.Connection, study_dir: str | Path) -> tuple[set[str], dict[str, str]]:
+    """Check the log of every trial marked completed against its recorded fingerprint.
+
+    Returns
+    -------
+    good : set of str
+        Run ids whose log matches (:func:`sharedsteer.studies.logcheck.verify`).
+    bad : dict
+        ``{run_id: why}`` for the others: missing, truncated, unreadable, corrupted, or the
+        log of another run.
+    """
+    from sharedsteer.studies.logcheck import LogFingerprint, verify
+
+    have = {row[1] for row in conn.execute("PRAGMA table_info(trials)")}
+    extra = ", log_rows, log_size, log_sha256" if "log_sha256" in have else ", NULL, NULL, NULL"
+    good, bad = set(), {}
+    for run_id, log, spec, rows, size, sha in conn.execute(
+            f"SELECT run_id, log, spec{extra} FROM trials WHERE status = 'completed' ORDER BY run_id"):
+        recorded = None if sha is None else LogFingerprint(rows=int(rows), size=int(size), sha256=sha)
+        try:
+            trial = json.loads(spec)
+        except (TypeError, ValueError):
+            trial = None
+        why = verify(study_dir, log, trial if isinstance(trial, dict) else None, recorded)
+        if why is None:
+            good.add(run_id)
+        else:
+            bad[run_id] = why
+    return good, bad
+
+
 def completed_runs(conn: sqlite3.Connection, study_dir: str | Path) -> set[str]:
-    """Run ids marked completed whose log file still exists (those a rerun skips)."""
-    done = set()
-    for run_id, log in conn.execute("SELECT run_id, log FROM trials WHERE status = 'completed'"):
-        if log and (Path(study_dir) / log).exists():
-            done.add(run_id)
-    return done
+    """Run ids marked completed whose log passes :func:`verify_completed` (those a rerun skips)."""
+    return verify_completed(conn, study_dir)[0]
+
+
+def invalidate(conn: sqlite3.Connection, bad: Mapping[str, str]) -> None:
+    """Put completed trials whose log is bad back to ``pending`` (their obstacle rows and survey
+    answers removed, the reason kept in ``error``), in one transaction."""
+    with transaction(conn):
+        for run_id, why in bad.items():
+            conn.execute("DELETE FROM obstacles WHERE run_id = ?", (run_id,))
+            conn.execute("DELETE FROM survey WHERE run_id = ?", (run_id,))
+            conn.execute("UPDATE trials SET status = 'pending', error = ?, started = NULL, finished = NULL "
+                         "WHERE run_id = ? AND status = 'completed'", (f"log failed verification: {why}", run_id))
 
 
 def mark_running(conn: sqlite3.Connection, run_ids: Iterable[str]) -> None:
@@ -243,9 +305,21 @@ def _metric(row: Mapping[str, Any], name: str) -> float | None:
 
 
 def record_completed(conn: sqlite3.Connection, trial: Mapping[str, Any], result: Mapping[str, Any], *,
-                     started: float, finished: float) -> None:
-    """Write a completed trial, its obstacle rows and its survey answers in one transaction."""
+                     started: float, finished: float, fingerprint=None) -> None:
+    """Write a completed trial, its obstacle rows and its survey answers in one transaction.
+
+    ``fingerprint`` (:class:`~sharedsteer.studies.logcheck.LogFingerprint`) is what resume and
+    ``study status`` check the log against later; when None it is read from the log now (a log
+    that cannot be fingerprinted is recorded without one; verification then checks its structure only).
+    """
+    from sharedsteer.studies import logcheck
+
     run_id = trial["run_id"]
+    if fingerprint is None and result.get("log"):
+        try:
+            fingerprint = logcheck.fingerprint(study_dir_of(conn), str(result["log"]), trial)
+        except (logcheck.BadLog, OSError, ValueError):
+            fingerprint = None
     with transaction(conn):
         conn.execute("DELETE FROM obstacles WHERE run_id = ?", (run_id,))
         conn.execute("DELETE FROM survey WHERE run_id = ?", (run_id,))
@@ -268,9 +342,11 @@ def record_completed(conn: sqlite3.Connection, trial: Mapping[str, Any], result:
                          (json.dumps(merged, sort_keys=True), trial["participant"]))
         conn.execute(
             "UPDATE trials SET status = 'completed', run_status = ?, error = NULL, traceback = NULL, log = ?, "
-            "started = ?, finished = ?, wall_time = ? WHERE run_id = ?",
+            "started = ?, finished = ?, wall_time = ?, log_rows = ?, log_size = ?, log_sha256 = ? WHERE run_id = ?",
             (result.get("status"), result.get("log"), started, finished,
-             None if result.get("wall_time") is None else float(result["wall_time"]), run_id))
+             None if result.get("wall_time") is None else float(result["wall_time"]),
+             *((fingerprint.rows, fingerprint.size, fingerprint.sha256) if fingerprint is not None
+               else (None, None, None)), run_id))
 
 
 def record_failed(conn: sqlite3.Connection, run_id: str, error: str, traceback_text: str, *,
@@ -340,3 +416,32 @@ def status_counts(study_dir: str | Path) -> dict[str, int]:
     with closing(connect(study_dir)) as conn:
         counts = dict(conn.execute("SELECT status, COUNT(*) FROM trials GROUP BY status").fetchall())
     return {s: int(counts.get(s, 0)) for s in STATUSES}
+
+
+def verified_status(study_dir: str | Path) -> dict[str, Any]:
+    """The state of a study directory as ``study status`` reports it: what the catalog says,
+    corrected by checking every completed trial's log and the directory's lock.
+
+    Returns
+    -------
+    dict
+        ``counts`` (``{status: n}`` for pending, running, completed, failed, plus ``bad``: marked
+        completed but the log fails :func:`verify_completed`; those are not in ``completed``),
+        ``bad`` (``{run_id: why}``), ``runner`` (the :class:`~sharedsteer.studies.lock.LockHolder`
+        running the study now, or None) and ``interrupted`` (trials left ``running`` by a runner
+        that is gone; counted ``pending``, which is what the next run makes of them).
+    """
+    from sharedsteer.studies.lock import read_holder
+
+    runner = read_holder(study_dir)
+    with closing(connect(study_dir)) as conn:
+        _, bad = verify_completed(conn, study_dir)
+    counts = status_counts(study_dir)
+    counts["completed"] -= len(bad)
+    counts["bad"] = len(bad)
+    interrupted = 0
+    if runner is None and counts["running"]:
+        interrupted = counts["running"]
+        counts["pending"] += interrupted
+        counts["running"] = 0
+    return {"counts": counts, "bad": bad, "runner": runner, "interrupted": interrupted}

@@ -10,7 +10,13 @@ The parent process is the only writer of the catalog (``study.sqlite``). Workers
 :func:`execute_trial`, which imports the trial function by dotted path, calls it and returns
 plain data: a failure inside a trial comes back as a record, never as an exception that would
 stop the study. A rerun into the same directory skips the trials marked completed whose log
-still exists, so an interrupted or partly failed study is resumed by running it again.
+still matches the fingerprint recorded in the catalog, so an interrupted or partly failed study
+is resumed by running it again.
+
+What a crash can lose (``docs/reliability.md``): at most the trials in progress. The runner holds
+the directory's lock (:mod:`sharedsteer.studies.lock`), pool workers die with it, every log is
+written atomically and verified before it is trusted (:mod:`sharedsteer.studies.logcheck`), and
+an I/O error (a full disk) stops the study with one line, its unfinished trials left pending.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ import math
 import multiprocessing
 import os
 import signal
+import sqlite3
 import sys
 import threading
 import time
@@ -34,7 +41,8 @@ from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping, Sequence
 
 from sharedsteer.errors import InputError
-from sharedsteer.studies import catalog
+from sharedsteer.studies import catalog, logcheck
+from sharedsteer.studies.lock import study_lock
 from sharedsteer.studies.protocol import (
     AUTOMATION_BEHAVIORS,
     StudyDefinition,
@@ -47,6 +55,18 @@ from sharedsteer.studies.protocol import (
 DEFAULT_TRIAL_FUNCTION = "sharedsteer.studies.trial:run_trial"
 RUN_STATUSES = ("terminated", "truncated")
 FAULTS = ("none", "human", "automation")
+
+
+class StudyIOError(OSError):
+    """An I/O error (a full disk, a lost or read-only file system) stopped the study.
+
+    The message is one line; the trials not recorded are left ``pending``, so rerunning the
+    same command resumes once the cause is fixed. ``errno`` is the underlying error's.
+    """
+
+    def __init__(self, message: str, errno_: int | None = None):
+        super().__init__(message)
+        self.errno = errno_
 
 
 @dataclass(frozen=True)
@@ -105,6 +125,12 @@ def _one_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
 
 
+def _io_line(exc: OSError) -> str:
+    """``No space left on device: logs/P01-T03.parquet`` (strerror and file, one line)."""
+    what = exc.strerror or _one_line(exc)
+    return f"{what}: {exc.filename}" if exc.filename else what
+
+
 def execute_trial(trial_function: str, trial: dict, out_dir: str, driver_state: Any = None) -> dict:
     """Run one trial in a worker and return plain, picklable data.
 
@@ -126,6 +152,10 @@ def execute_trial(trial_function: str, trial: dict, out_dir: str, driver_state: 
         state = result.pop("driver_state", None) if isinstance(result, dict) else None
         return {"run_id": trial["run_id"], "ok": True, "result": result, "driver_state": state, "error": None,
                 "traceback": None, "started": started, "finished": time.time()}
+    except OSError as exc:  # a full disk or a lost file system: the study stops (run_trials)
+        return {"run_id": trial["run_id"], "ok": False, "result": None, "driver_state": None,
+                "error": _io_line(exc), "traceback": traceback.format_exc(), "started": started,
+                "finished": time.time(), "io_error": True, "errno": exc.errno}
     except Exception as exc:  # a failed run is data for the catalog, not the end of the study
         return {"run_id": trial["run_id"], "ok": False, "result": None, "driver_state": None,
                 "error": _one_line(exc), "traceback": traceback.format_exc(), "started": started,
@@ -151,6 +181,8 @@ def iter_unit(trial_function: str, trials: list[dict], out_dir: str) -> Iterator
         rec = execute_trial(trial_function, trial, out_dir, state)
         state = rec.pop("driver_state", None)
         yield rec
+        if rec.get("io_error"):  # the study stops; the rest of the session stays pending
+            return
         if not rec["ok"]:
             now = time.time()
             for t in trials[i + 1:]:
@@ -239,11 +271,73 @@ def _lost(unit: list[dict], exc: BaseException, where: str) -> list[dict]:
             for t in unit]
 
 
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+WATCHDOG_PERIOD_S = 0.2
+"""How often a pool worker checks that its runner is alive (s; chosen: a worker outlives a
+killed runner by at most this long where the death signal is not available)."""
+
+
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (a killed runner its parent has not
+    reaped yet is dead for this purpose)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            # the state follows the parenthesised command name, which may itself hold spaces
+            return f.read().rsplit(b")", 1)[1].split()[0] not in (b"Z", b"X")
+    except (OSError, IndexError):
+        return True  # no /proc: trust kill(0)
+
+
+def _set_parent_death_signal() -> bool:
+    """Linux: have the kernel SIGKILL this process when its parent dies (``prctl``)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _watch_runner(runner_pid: int, parent_pid: int, period_s: float) -> None:
+    while True:
+        time.sleep(period_s)
+        if os.getppid() != parent_pid or not process_alive(runner_pid):
+            os._exit(70)  # at once: no cleanup, no further write (a log in progress is a temp file)
+
+
+def worker_init(runner_pid: int) -> None:
+    """Pool worker initializer: the worker dies with its runner.
+
+    A worker's parent is the forkserver (or, with spawn, the runner); the forkserver exits when
+    the runner does. On Linux the kernel kills the worker when its parent dies
+    (``PR_SET_PDEATHSIG``); everywhere a watchdog thread checks every ``WATCHDOG_PERIOD_S``
+    that the parent is unchanged and the runner alive, and ends the worker otherwise. Without
+    this, a worker of a killed runner would finish its unit (a whole session) unseen, writing
+    logs into a directory a new runner may already own.
+    """
+    parent = os.getppid()
+    _set_parent_death_signal()
+    if not process_alive(runner_pid) or os.getppid() != parent:  # died before the signal was set
+        os._exit(70)
+    threading.Thread(target=_watch_runner, args=(runner_pid, parent, WATCHDOG_PERIOD_S), daemon=True,
+                     name="sharedsteer-runner-watchdog").start()
+
+
 def _pool(units: Sequence[list[dict]], trial_function: str, out_dir: str, workers: int) -> Iterator[dict]:
     # forkserver (or spawn): a clean interpreter per worker, never a fork of a parent that may hold
-    # numba/LLVM threads, an open SQLite handle or a Dask client.
+    # numba/LLVM threads, an open SQLite handle, the study lock or a Dask client.
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method))
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method),
+                             initializer=worker_init, initargs=(os.getpid(),))
     futures = {}
     finished = False
     try:
@@ -354,14 +448,23 @@ def work_units(trials: Sequence[dict], sessions: bool) -> list[list[dict]]:
 def run_trials(trials: Sequence[Trial], out_dir: str | Path, *, identity: Mapping[str, Any],
                workers: int | None = None, scheduler: str | None = None,
                trial_function: str = DEFAULT_TRIAL_FUNCTION, progress: bool = True,
-               scheduler_timeout: float = 10.0, desc: str = "trials", sessions: bool = False) -> StudyResult:
+               scheduler_timeout: float = 10.0, desc: str = "trials", sessions: bool = False,
+               summarize: Callable[[Path], dict] | None = None) -> StudyResult:
     """Execute ``trials`` into the study directory ``out_dir`` through its catalog.
 
     The engine under :func:`run_study` and :func:`sharedsteer.studies.sweep.run_sweep`; see
     :func:`run_study` for the parameters. ``identity`` is what the directory must hold for a
     rerun to resume it. With ``sessions``, each participant's trials run in order in one worker
     with the participant's state carried (:func:`execute_unit`); a rerun skips a session only
-    when all of its trials are completed. The returned ``summary`` is empty.
+    when all of its trials are completed. ``summarize(out_dir)`` runs under the directory's
+    lock after the trials and its dict becomes ``summary`` (empty without it).
+
+    Raises
+    ------
+    StudyLockedError
+        Another runner holds the directory (the message names it).
+    StudyIOError
+        An I/O error stopped the study; its unfinished trials are pending.
     """
     n_workers = _check_executor(workers, scheduler)
     resolve_trial_function(trial_function)  # a bad path is one error here, not one per trial
@@ -371,12 +474,44 @@ def run_trials(trials: Sequence[Trial], out_dir: str | Path, *, identity: Mappin
     # connect before touching the directory: an unreachable cluster leaves nothing behind
     client = connect_scheduler(scheduler, scheduler_timeout) if scheduler is not None else None
     try:
-        with _sigterm_as_interrupt():
-            return _run_trials(trials, out, identity, n_workers, client, trial_function, progress, desc,
-                               sessions)
+        with study_lock(out), _sigterm_as_interrupt():
+            res = _run_trials(trials, out, identity, n_workers, client, trial_function, progress, desc,
+                              sessions)
+            if summarize is not None:
+                res = dataclasses.replace(res, summary=summarize(out))
+            return res
+    except StudyIOError:
+        raise
+    except (OSError, sqlite3.Error) as exc:  # the catalog, the lock or a summary could not be written
+        raise _study_io_error(exc, out, None) from None
     finally:
         if client is not None:
             client.close()
+
+
+def _study_io_error(exc: BaseException | str, out: Path, run_id: str | None, left: int | None = None,
+                    code: int | None = None) -> StudyIOError:
+    if isinstance(exc, str):  # a worker's one line (execute_trial)
+        what = exc
+    elif isinstance(exc, OSError):
+        what, code = _io_line(exc), exc.errno
+    else:  # sqlite3: "database or disk is full", "disk I/O error"
+        what = f"the catalog {catalog.catalog_path(out)}: {_one_line(exc)}"
+    where = f" in trial {run_id}" if run_id else ""
+    pending = f"; {left} unfinished trials are pending" if left else "; unfinished trials are pending"
+    return StudyIOError(f"study {out} stopped by an I/O error{where}: {what}{pending}; free space or fix "
+                        f"the file system, then rerun the same command to resume", code)
+
+
+def _remove_stale_temporaries(out: Path) -> None:
+    """Temporary logs of a killed writer (``logs/.<name>.<pid>-<id>.tmp``): never a result."""
+    from sharedsteer.sim.log import TEMP_SUFFIX
+
+    for tmp in (out / "logs").glob(f".*{TEMP_SUFFIX}"):
+        try:
+            tmp.unlink()
+        except FileNotFoundError:
+            pass
 
 
 def _run_trials(trials, out: Path, identity, n_workers: int, client, trial_function: str, progress: bool,
@@ -390,7 +525,13 @@ def _run_trials(trials, out: Path, identity, n_workers: int, client, trial_funct
         catalog.check_or_write_identity(conn, identity, out)
         catalog.add_plan(conn, specs, participant_rows(list(trials)))
         catalog.reset_interrupted(conn)
-        done = catalog.completed_runs(conn, out)
+        _remove_stale_temporaries(out)
+        done, bad = catalog.verify_completed(conn, out)
+        if bad:  # a log that is not what was recorded is run again, never counted completed
+            catalog.invalidate(conn, bad)
+            first = min(bad)
+            print(f"sharedsteer: {len(bad)} completed trial(s) of {out} have a bad log and run again "
+                  f"(first: {first}: {bad[first]})", file=sys.stderr)
         # a session reruns from its start unless all of it is done: its state chain must be whole
         units = [u for u in work_units(specs, sessions) if not all(t["run_id"] in done for t in u)]
         todo = [t for u in units for t in u]
@@ -409,14 +550,19 @@ def _run_trials(trials, out: Path, identity, n_workers: int, client, trial_funct
             for rec in records:
                 run_id = rec["run_id"]
                 trial = by_id[run_id]
+                if rec.get("io_error"):  # every later trial would meet the same full disk
+                    raise _study_io_error(rec["error"], out, run_id, len(pending), rec.get("errno"))
+                fingerprint = None
                 if rec["ok"]:
                     try:
                         result = check_result(trial, rec["result"], out)
-                    except ValueError as exc:
+                        fingerprint = logcheck.fingerprint(out, result["log"], trial)
+                    except ValueError as exc:  # logcheck.BadLog is a ValueError too
                         rec = dict(rec, ok=False, error=f"invalid trial result: {exc}",
                                    traceback=f"the trial function returned {rec['result']!r}")
                 if rec["ok"]:
-                    catalog.record_completed(conn, trial, result, started=rec["started"], finished=rec["finished"])
+                    catalog.record_completed(conn, trial, result, started=rec["started"], finished=rec["finished"],
+                                             fingerprint=fingerprint)
                     completed.append(run_id)
                     results.append(result)
                 else:
@@ -427,13 +573,23 @@ def _run_trials(trials, out: Path, identity, n_workers: int, client, trial_funct
                 bar.update(1)
                 if failed:
                     bar.set_postfix(failed=len(failed))
+        except StudyIOError:
+            raise
+        except (OSError, sqlite3.Error) as exc:  # in this process: the catalog, reading a log
+            raise _study_io_error(exc, out, None, len(pending)) from None
         finally:
-            # Ctrl-C or an executor error: what was not recorded goes back to pending, so the
-            # catalog never claims a trial is running when nothing runs it.
-            if pending:
-                catalog.mark_pending(conn, sorted(pending))
+            # Ctrl-C, an I/O error or an executor error: what was not recorded goes back to
+            # pending, so the catalog never claims a trial is running when nothing runs it.
             if hasattr(records, "close"):
-                records.close()
+                records.close()  # first: stop the workers, so none writes after this
+            if pending:
+                try:
+                    catalog.mark_pending(conn, sorted(pending))
+                except (sqlite3.Error, OSError):
+                    # the catalog cannot be written either (a full disk): the next run puts
+                    # 'running' trials back to pending, and `study status` counts them pending
+                    # as soon as no runner holds the lock
+                    pass
             bar.close()
     return StudyResult(study_dir=out, summary={}, planned=len(specs), completed=tuple(sorted(completed)),
                        failed=tuple(sorted(failed)), skipped=tuple(skipped),
@@ -497,9 +653,8 @@ def run_study(definition: StudyDefinition | str | Path, out_dir: str | Path, *, 
     trials = expand(d, participants, seed, include_training=include_training or d.include_training)
     n = d.participants if participants is None else participants
     carry = d.carry_state if sessions is None else bool(sessions)
-    res = run_trials(trials, out_dir, identity=study_identity(d, n, seed, carry), workers=workers,
-                     scheduler=scheduler, trial_function=trial_function, progress=progress,
-                     scheduler_timeout=scheduler_timeout, desc=d.name, sessions=carry)
     from sharedsteer.studies.summary import write_summary
 
-    return dataclasses.replace(res, summary=write_summary(out_dir))
+    return run_trials(trials, out_dir, identity=study_identity(d, n, seed, carry), workers=workers,
+                      scheduler=scheduler, trial_function=trial_function, progress=progress,
+                      scheduler_timeout=scheduler_timeout, desc=d.name, sessions=carry, summarize=write_summary)

@@ -140,8 +140,8 @@ def write_summary(study_dir: str | Path) -> dict[str, Any]:
     if chapter == 2 and len(obstacles):
         obstacles.insert(obstacles.columns.get_loc("fault"), "fault_as_run", obstacles["fault"])
         obstacles["fault"] = [effective_fault(s, f) for s, f in zip(obstacles["scheme"], obstacles["fault"])]
-    obstacles.to_csv(study_dir / "obstacles.csv", index=False)
-    runs.to_csv(study_dir / "runs.csv", index=False)
+    write_csv_atomic(obstacles, study_dir / "obstacles.csv")
+    write_csv_atomic(runs, study_dir / "runs.csv")
     summary = {
         "study": identity.get("study"),
         "chapter": chapter,
@@ -150,7 +150,32 @@ def write_summary(study_dir: str | Path) -> dict[str, Any]:
         "trials": catalog.status_counts(study_dir),
         "conditions": condition_cells(obstacles, chapter),
     }
-    tmp = study_dir / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
-    tmp.replace(study_dir / "summary.json")  # readers never see half a file
+    write_text_atomic(study_dir / "summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
     return summary
+
+
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file, fsync'ed and renamed over it:
+    readers never see half a file, a crash leaves the old one."""
+    import os
+
+    from sharedsteer.sim.log import fsync_directory, temp_path
+
+    path = Path(path)
+    tmp = temp_path(path)
+    try:
+        with open(tmp, "w", encoding="utf-8", newline="") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    fsync_directory(path.parent)
+    return path
+
+
+def write_csv_atomic(frame, path: str | Path) -> Path:
+    """``frame.to_csv(path, index=False)``, atomically (:func:`write_text_atomic`)."""
+    return write_text_atomic(path, frame.to_csv(index=False))

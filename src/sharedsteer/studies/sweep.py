@@ -242,17 +242,24 @@ def run_sweep(parameter: str, values: Sequence[float | str] | str, behaviors: Se
     identity = {"kind": "sweep", "study": f"sweep-{parameter}", "chapter": 3, "parameter": parameter,
                 "values": [value_label(v) for v in vals], "behaviors": list(behs), "participants": participants,
                 "repetitions": repetitions, "seed": seed, "protocol": study, "coupled_scheme": coupled_scheme}
+    written: dict[str, Any] = {}
+
+    def finish(out: Path) -> dict:  # under the study lock, after the trials
+        import pandas as pd
+
+        from sharedsteer.studies.summary import write_csv_atomic
+
+        obstacles = catalog.obstacles_frame(out)
+        written["rows"] = rows = sweep_rows(obstacles, trials, vals, behs)
+        written["csv"] = write_csv_atomic(pd.DataFrame(rows, columns=["value", "behavior", "obstacles", "hits",
+                                                                     "hit_rate"]), out / "sweep.csv")
+        write_csv_atomic(obstacles, out / "obstacles.csv")
+        write_csv_atomic(catalog.trials_frame(out), out / "runs.csv")
+        written["figure"] = plot_sweep(rows, out / "sweep.png", parameter)
+        return {}
+
     res = run_trials(trials, out_dir, identity=identity, workers=workers, scheduler=scheduler,
                      trial_function=trial_function, progress=progress, scheduler_timeout=scheduler_timeout,
-                     desc=f"sweep {parameter}")
-    out = Path(out_dir)
-    obstacles = catalog.obstacles_frame(out)
-    rows = sweep_rows(obstacles, trials, vals, behs)
-    import pandas as pd
-
-    csv = out / "sweep.csv"
-    pd.DataFrame(rows, columns=["value", "behavior", "obstacles", "hits", "hit_rate"]).to_csv(csv, index=False)
-    obstacles.to_csv(out / "obstacles.csv", index=False)
-    catalog.trials_frame(out).to_csv(out / "runs.csv", index=False)
-    figure = plot_sweep(rows, out / "sweep.png", parameter)
+                     desc=f"sweep {parameter}", summarize=finish)
+    rows, csv, figure = written["rows"], written["csv"], written["figure"]
     return SweepResult(run=res, rows=rows, csv=csv, figure=figure)
