@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import time
+from contextlib import closing
 from pathlib import Path
 
 import numpy as np
@@ -211,3 +212,83 @@ def recorded_trial(trial: dict, out_dir: str) -> dict:
             time.sleep(0.02)
     rec.close("terminated")
     return result
+
+
+def sigkill_runs(study: str | Path, out_dir: str | Path, *, kills: int, seed: int = 18,
+                 trial_function: str = "sharedsteer.studies._testing:recorded_trial", pool_every: int = 3,
+                 max_delay_s: float = 1.2, env: dict | None = None) -> list[dict]:
+    """Fault injection: run ``sharedsteer study run STUDY --out OUT`` in a subprocess ``kills``
+    times, each killed with SIGKILL at a random point after it began its first trial, and check
+    after each kill what a crash may not do.
+
+    Every ``pool_every``-th runner uses a local pool of two workers, the others run serially.
+    The study must run every trial on its own (no sessions), so that a completed trial never
+    needs to run again.
+
+    Returns
+    -------
+    list of dict
+        One per kill: ``delay_s`` (after the first trial began), ``killed`` (False when the
+        runner had already finished), ``wall_s``, ``completed`` (verified completed trials
+        after the kill) and ``violations`` (one line each: a corrupt catalog, a bad log counted
+        completed, a completed trial lost or run again; empty when all is well).
+    """
+    import random
+    import sqlite3
+    import subprocess
+    import sys
+
+    from sharedsteer.studies import catalog
+    from sharedsteer.studies.runner import WATCHDOG_PERIOD_S
+
+    out = Path(out_dir)
+    rng = random.Random(seed)
+    done: set[str] = set()
+    report = []
+    for k in range(kills):
+        workers = 2 if k % pool_every == 1 else 1
+        before = len(read_calls(out))
+        t0 = time.monotonic()
+        runner = subprocess.Popen(
+            [sys.executable, "-m", "sharedsteer.cli.main", "study", "run", str(study), "--out", str(out),
+             "--workers", str(workers), "--trial-function", trial_function, "--no-progress"],
+            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 120.0
+        while len(read_calls(out)) == before and runner.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        delay = rng.uniform(0.0, max_delay_s)
+        time.sleep(delay)
+        killed = runner.poll() is None
+        runner.kill()
+        runner.wait()
+        if workers > 1:  # let the killed runner's workers notice (their watchdog) before counting calls
+            time.sleep(3 * WATCHDOG_PERIOD_S)
+        violations = []
+        with closing(sqlite3.connect(out / catalog.CATALOG_NAME)) as conn:
+            if conn.execute("PRAGMA integrity_check").fetchone() != ("ok",):
+                violations.append("the catalog fails SQLite's integrity check")
+            good, bad = catalog.verify_completed(conn, out)
+        violations += [f"bad log counted completed: {r}: {why}" for r, why in sorted(bad.items())]
+        violations += [f"completed trial lost: {r}" for r in sorted(done - good)]
+        violations += [f"completed trial run again: {r}" for r in sorted(set(read_calls(out)[before:]) & done)]
+        done = good
+        report.append({"kill": k, "workers": workers, "delay_s": round(delay, 3), "killed": killed,
+                       "wall_s": round(time.monotonic() - t0, 2), "completed": len(good), "violations": violations})
+    return report
+
+
+def write_tiny_study(directory: str | Path) -> Path:
+    """Write ``tiny.toml`` (and its scenario) into ``directory``: the reduced Chapter 2 study of
+    the fault-injection test, two participants driving Manual and Haptic Shared Control four
+    times each (16 trials, four obstacles per trial), every trial on its own (no sessions)."""
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "scen.toml").write_text('name = "s"\ntrack = "chapter2"\n[obstacle_schedule]\ncount = 4\n'
+                                 'hidden_from_human = 1\nhidden_from_automation = 1\n')
+    study = d / "tiny.toml"
+    study.write_text('name = "tiny"\nchapter = 2\ndesign = "within"\nparticipants = 2\nscenario = "scen.toml"\n'
+                     '[[conditions]]\nscheme = "manual"\nrepetitions = 4\n'
+                     '[[conditions]]\nscheme = "hsc"\nrepetitions = 4\n'
+                     '[run.obstacle_schedule]\ncount = 4\nhidden_from_human = 1\nhidden_from_automation = 1\n'
+                     '[session]\ncarry_state = false\n')
+    return study

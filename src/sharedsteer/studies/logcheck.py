@@ -6,8 +6,8 @@ later only if it still matches (:func:`verify`): a log truncated by a full disk,
 crash of a writer that did not write atomically, corrupted, replaced by another run's log or
 deleted is found, reported and run again, never counted completed.
 
-Checks go from cheap to thorough: existence, size, the Parquet footer (readable, row count),
-the run metadata against the trial (seed, scheme, run id where the log states them), and last
+Checks go from cheap to thorough: existence, the Parquet footer (readable, row count), the run
+metadata against the trial (seed, scheme, run id where the log states them), the size, and last
 the checksum over the whole file (~1 ms per MB).
 """
 
@@ -115,13 +115,13 @@ def verify(study_dir: str | Path, rel: str | None, trial: Mapping[str, Any] | No
     try:
         if not path.is_file():
             return f"its log {rel} is missing"
-        size = path.stat().st_size
-        if recorded is not None and size != recorded.size:
-            return f"its log {rel} is {size} bytes, the catalog recorded {recorded.size} (truncated or replaced)"
         footer = _footer(path, rel)
         if recorded is not None and footer.num_rows != recorded.rows:
             return f"its log {rel} has {footer.num_rows} rows, the catalog recorded {recorded.rows}"
         _check_metadata(footer, rel, trial)
+        size = path.stat().st_size
+        if recorded is not None and size != recorded.size:
+            return f"its log {rel} is {size} bytes, the catalog recorded {recorded.size} (changed or replaced)"
         if recorded is not None and _sha256(path) != recorded.sha256:
             return f"its log {rel} differs from what was recorded (SHA-256 mismatch: corrupted or replaced)"
     except BadLog as exc:

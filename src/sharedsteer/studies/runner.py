@@ -317,12 +317,14 @@ def _watch_runner(runner_pid: int, parent_pid: int, period_s: float) -> None:
 def worker_init(runner_pid: int) -> None:
     """Pool worker initializer: the worker dies with its runner.
 
-    A worker's parent is the forkserver (or, with spawn, the runner); the forkserver exits when
-    the runner does. On Linux the kernel kills the worker when its parent dies
-    (``PR_SET_PDEATHSIG``); everywhere a watchdog thread checks every ``WATCHDOG_PERIOD_S``
-    that the parent is unchanged and the runner alive, and ends the worker otherwise. Without
-    this, a worker of a killed runner would finish its unit (a whole session) unseen, writing
-    logs into a directory a new runner may already own.
+    Two mechanisms, because neither covers every case alone. A watchdog thread checks every
+    ``WATCHDOG_PERIOD_S`` that the runner is alive (not a zombie) and the worker's parent
+    unchanged, and ends the worker with ``os._exit`` otherwise; this is what stops a worker of
+    the forkserver, whose parent is the forkserver, which stays alive as long as any worker
+    holds its pipe. On Linux the kernel also kills the worker when its parent dies
+    (``PR_SET_PDEATHSIG``): immediate where the parent is the runner (the spawn start method).
+    Without this, a worker of a killed runner would finish its unit (a whole session) unseen,
+    writing logs into a directory a new runner may already own.
     """
     parent = os.getppid()
     _set_parent_death_signal()
@@ -354,8 +356,11 @@ def _pool(units: Sequence[list[dict]], trial_function: str, out_dir: str, worker
             # interrupted: a worker would otherwise finish its unit (a whole session) unseen and
             # orphaned; Ctrl-C reaches the workers itself, a SIGTERM to the parent does not.
             # ProcessPoolExecutor has no public way to stop running tasks before Python 3.14.
-            for proc in list(getattr(ex, "_processes", {}).values()):
+            procs = list(getattr(ex, "_processes", {}).values())
+            for proc in procs:
                 proc.terminate()
+            for proc in procs:  # gone before the runner cleans up or releases the lock
+                proc.join(timeout=5.0)
         ex.shutdown(wait=False, cancel_futures=True)
 
 
@@ -510,7 +515,7 @@ def _remove_stale_temporaries(out: Path) -> None:
     for tmp in (out / "logs").glob(f".*{TEMP_SUFFIX}"):
         try:
             tmp.unlink()
-        except FileNotFoundError:
+        except OSError:  # gone already, or not ours to remove: never a reason to stop
             pass
 
 
@@ -582,6 +587,8 @@ def _run_trials(trials, out: Path, identity, n_workers: int, client, trial_funct
             # pending, so the catalog never claims a trial is running when nothing runs it.
             if hasattr(records, "close"):
                 records.close()  # first: stop the workers, so none writes after this
+            if client is None and pending:
+                _remove_stale_temporaries(out)  # what a stopped local worker was writing
             if pending:
                 try:
                     catalog.mark_pending(conn, sorted(pending))
