@@ -33,7 +33,7 @@ _OUTCOME = ["run_id", "status", "run_status", "error", "log", "log_rows", "log_s
 
 def _outcome(d: Path):
     trials = catalog.read_table(d, "trials")[_OUTCOME].sort_values("run_id").reset_index(drop=True)
-    return trials.to_dict("records"), catalog.obstacles_frame(d).to_dict("records")
+    return trials, catalog.obstacles_frame(d)
 
 
 def main() -> int:
@@ -50,7 +50,7 @@ def main() -> int:
     env = {**os.environ, "PYTHONPATH": src + os.pathsep + os.environ.get("PYTHONPATH", "")}
     report = sigkill_runs(study, work / "killed", kills=args.kills, seed=args.seed, env=env)
     final = run_study(study, work / "killed", workers=2, trial_function=RECORDED, progress=False)
-    same_catalog = _outcome(work / "killed") == _outcome(work / "reference")
+    same_catalog = all(a.equals(b) for a, b in zip(_outcome(work / "killed"), _outcome(work / "reference")))
     same_logs = all((work / "killed" / "logs" / f"{r}.parquet").read_bytes()
                     == (work / "reference" / "logs" / f"{r}.parquet").read_bytes() for r in reference.completed)
     ok = (same_catalog and same_logs and final.summary == reference.summary

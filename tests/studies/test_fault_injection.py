@@ -4,8 +4,8 @@ with exactly the results of an uninterrupted run and never loses a completed tri
 The reduced study (:func:`sharedsteer.studies._testing.write_tiny_study`): two participants,
 eight trials each, every trial on its own (no sessions), so a completed trial must never run
 again. Its trial function writes a real recorder log (``.partial`` stream, then the atomic
-Parquet write) over about 0.15 s, so kills land inside trials, log writes and catalog commits
-alike; one runner in three uses a local pool. ``make test`` kills four times (each kill starts
+Parquet write) over about 0.15 s, and a runner is killed up to 0.3 s after it began its first
+or second trial, so kills land inside trials, log writes and catalog commits alike; one runner in three uses a local pool. ``make test`` kills four times (each kill starts
 a Python process, seconds on a loaded 2-core machine); ``benchmarks/fault_injection.py`` runs
 the same procedure with ten kills.
 """
@@ -43,6 +43,7 @@ def test_sigkills_at_random_points_lose_nothing_and_resume_to_the_uninterrupted_
     report = sigkill_runs(study, out, kills=4, seed=18, env=env)
     assert [r["violations"] for r in report] == [[]] * 4, report
     assert sum(r["killed"] for r in report) >= 3, report  # the kills hit running runners
+    assert 0 < report[-1]["completed"] < 16, report  # ... between completed trials
     final = run_study(study, out, workers=2, trial_function=RECORDED, progress=False)
     assert len(final.skipped) == report[-1]["completed"]  # what survived the kills is kept, not rerun
     ref_trials, ref_obstacles = _outcome(tmp_path / "reference")

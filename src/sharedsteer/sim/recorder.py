@@ -5,6 +5,8 @@ Crash safety: samples are appended to ``<log>.partial`` (an Arrow IPC stream) on
 second; :func:`sharedsteer.sim.log.recover` turns a partial file into a Parquet log. On a normal
 end of the run (terminated or truncated) the Parquet file is written with the run metadata and
 the partial file is removed. A failed run still writes its Parquet log, with ``status: failed``.
+The Parquet file is written atomically (:func:`sharedsteer.sim.log.write_table_atomic`: a
+temporary file renamed into place), so a file under the log's name is always a whole log.
 """
 
 from __future__ import annotations

@@ -216,10 +216,11 @@ def recorded_trial(trial: dict, out_dir: str) -> dict:
 
 def sigkill_runs(study: str | Path, out_dir: str | Path, *, kills: int, seed: int = 18,
                  trial_function: str = "sharedsteer.studies._testing:recorded_trial", pool_every: int = 3,
-                 max_delay_s: float = 1.2, env: dict | None = None) -> list[dict]:
+                 max_delay_s: float = 0.3, env: dict | None = None) -> list[dict]:
     """Fault injection: run ``sharedsteer study run STUDY --out OUT`` in a subprocess ``kills``
-    times, each killed with SIGKILL at a random point after it began its first trial, and check
-    after each kill what a crash may not do.
+    times, each killed with SIGKILL at a random point (0 to ``max_delay_s`` after it began its
+    first or, drawn at random, its second trial), and check after each kill what a crash may
+    not do.
 
     Every ``pool_every``-th runner uses a local pool of two workers, the others run serially.
     The study must run every trial on its own (no sessions), so that a completed trial never
@@ -253,8 +254,10 @@ def sigkill_runs(study: str | Path, out_dir: str | Path, *, kills: int, seed: in
             [sys.executable, "-m", "sharedsteer.cli.main", "study", "run", str(study), "--out", str(out),
              "--workers", str(workers), "--trial-function", trial_function, "--no-progress"],
             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        # the kill point: within the first or second trial this runner begins, at a random delay
+        starts = rng.randint(1, 2)
         deadline = time.monotonic() + 120.0
-        while len(read_calls(out)) == before and runner.poll() is None and time.monotonic() < deadline:
+        while len(read_calls(out)) < before + starts and runner.poll() is None and time.monotonic() < deadline:
             time.sleep(0.01)
         delay = rng.uniform(0.0, max_delay_s)
         time.sleep(delay)
@@ -272,7 +275,8 @@ def sigkill_runs(study: str | Path, out_dir: str | Path, *, kills: int, seed: in
         violations += [f"completed trial lost: {r}" for r in sorted(done - good)]
         violations += [f"completed trial run again: {r}" for r in sorted(set(read_calls(out)[before:]) & done)]
         done = good
-        report.append({"kill": k, "workers": workers, "delay_s": round(delay, 3), "killed": killed,
+        report.append({"kill": k, "workers": workers, "after_trial_start": starts, "delay_s": round(delay, 3),
+                       "killed": killed,
                        "wall_s": round(time.monotonic() - t0, 2), "completed": len(good), "violations": violations})
     return report
 
