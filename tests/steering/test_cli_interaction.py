@@ -5,6 +5,7 @@ import pandas as pd
 import pytest
 
 from sharedsteer.analysis.interaction import estimate_driver_setpoint
+from sharedsteer.cli._common import exact_float_parsing
 from sharedsteer.cli.main import main
 from sharedsteer.models.steering import TABLE_3_1
 
@@ -31,7 +32,7 @@ EXPLICIT = ["--automation-impedance", "5.96", "--arm-stiffness", "14", "--arm-da
 def test_writes_input_columns_and_estimates(tmp_path, capsys):
     cols = _log(tmp_path / "in.csv")
     assert _run(tmp_path, *EXPLICIT) == 0
-    out = pd.read_csv(tmp_path / "out.csv")
+    out = pd.read_csv(tmp_path / "out.csv", **exact_float_parsing())  # exact on pandas 2 too
     assert list(out.columns) == ["time", "steering_angle", "automation_setpoint",
                                  "driver_setpoint", "driver_torque", "automation_torque"]
     expected = estimate_driver_setpoint(cols["time"], cols["steering_angle"],

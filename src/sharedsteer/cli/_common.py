@@ -13,6 +13,18 @@ import numpy as np
 from sharedsteer.errors import InputError, require_columns, require_finite, require_monotonic
 
 
+def exact_float_parsing() -> dict[str, str]:
+    """``pd.read_csv`` keywords that parse every float exactly (as written by ``repr``).
+
+    pandas before 3.0 parses with a fast routine that can be one unit in the last place off
+    (19 of the 200 values ``0.01 * k`` with pandas 2.1); its ``float_precision="round_trip"`` is
+    exact. pandas 3 parses exactly by default and deprecates the keyword.
+    """
+    import pandas as pd
+
+    return {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
+
+
 def read_csv(path: str | Path, required: Iterable[str] = (), *, time_column: str | None = "time",
              optional: Iterable[str] = ()):
     """Read a CSV into a pandas DataFrame; check required columns, NaN and monotonic time.
@@ -27,7 +39,7 @@ def read_csv(path: str | Path, required: Iterable[str] = (), *, time_column: str
     if p.is_dir():
         raise InputError(f"input {p} is a directory, expected a CSV file")
     try:
-        df = pd.read_csv(p)
+        df = pd.read_csv(p, **exact_float_parsing())
     except pd.errors.EmptyDataError:
         raise InputError(f"{p} is empty; expected a CSV with a header row") from None
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
