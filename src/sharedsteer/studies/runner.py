@@ -509,10 +509,11 @@ def _study_io_error(exc: BaseException | str, out: Path, run_id: str | None, lef
 
 
 def _remove_stale_temporaries(out: Path) -> None:
-    """Temporary logs of a killed writer (``logs/.<name>.<pid>-<id>.tmp``): never a result."""
+    """Temporary files of a killed writer (``logs/.<name>.<pid>-<id>.tmp``, and beside the
+    summaries): never a result."""
     from sharedsteer.sim.log import TEMP_SUFFIX
 
-    for tmp in (out / "logs").glob(f".*{TEMP_SUFFIX}"):
+    for tmp in [*(out / "logs").glob(f".*{TEMP_SUFFIX}"), *out.glob(f".*{TEMP_SUFFIX}")]:
         try:
             tmp.unlink()
         except OSError:  # gone already, or not ours to remove: never a reason to stop
