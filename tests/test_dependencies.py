@@ -54,6 +54,7 @@ def test_the_lowest_constraints_pin_every_declared_bound():
     assert len(pins) == len(_declared())
     assert "websockets==13" in pins  # websockets.asyncio.server is new in 13.0
     assert "scipy==1.11.1" in pins  # 1.11.0 is yanked
+    assert "casadi==3.6.4" in pins  # 3.6.0-3.6.3 print HPIPM matrices to stdout
     for pin in pins:
         name, version = pin.split("==")
         assert f">={version}" in _declared()[name.lower()].replace(" ", "")
