@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import os
 import time
+from contextlib import closing
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from sharedsteer.scenarios.scenario import ObstacleSchedule
+from sharedsteer.sim.log import write_table_atomic
 
 CALLS_FILE = "calls.txt"
 
@@ -48,7 +49,7 @@ def _write_log(out_dir: str, run_id: str, rng: np.random.Generator) -> str:
     rel = f"logs/{run_id}.parquet"
     t = np.arange(0.0, 1.0, 0.1)
     table = pa.table({"time": t, "lateral_offset": rng.normal(0.0, 0.1, t.size)})
-    pq.write_table(table, Path(out_dir) / rel)
+    write_table_atomic(table, Path(out_dir) / rel)
     return rel
 
 
@@ -151,3 +152,147 @@ def terminating_trial(trial: dict, out_dir: str) -> dict:
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(1.0)  # the signal handler runs before this returns
     return fake_trial(trial, out_dir)
+
+
+def full_disk_trial(trial: dict, out_dir: str) -> dict:
+    """:func:`fake_trial`, except that the log writer of the trial with ``trial_index == 3`` meets
+    a full disk: Parquet writing stops after a partial file with ``OSError(ENOSPC)``."""
+    if trial["trial_index"] != 3:
+        return fake_trial(trial, out_dir)
+    import errno
+    from unittest import mock
+
+    import pyarrow.parquet as pq
+
+    real = pq.write_table
+
+    def write_until_full(table, where, **kwargs):
+        real(table, where, **kwargs)
+        with open(where, "r+b") as f:  # what a full disk leaves: the first bytes only
+            f.truncate(64)
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(where))
+
+    with mock.patch.object(pq, "write_table", write_until_full):
+        return fake_trial(trial, out_dir)
+
+
+def slow_trial(trial: dict, out_dir: str) -> dict:
+    """A trial that runs for 30 s, appending a line every 20 ms to ``heartbeat-<pid>.txt``: a
+    worker that outlives its runner shows up as a growing file (and a live pid)."""
+    _record_call(out_dir, f"{trial['run_id']}:{os.getpid()}")
+    beat = Path(out_dir) / f"heartbeat-{os.getpid()}.txt"
+    for i in range(1500):
+        with open(beat, "a") as f:
+            f.write(f"{trial['run_id']} {i}\n")
+        time.sleep(0.02)
+    return fake_trial(trial, out_dir)
+
+
+def recorded_trial(trial: dict, out_dir: str) -> dict:
+    """:func:`fake_trial` whose log is written by the real :class:`~sharedsteer.sim.recorder.Recorder`
+    (a ``.partial`` stream flushed every recorded second, then the atomic Parquet write), over
+    about 0.15 s of wall time: long enough for a kill to land inside a trial or its log write.
+
+    The log is deterministic in the trial's seed (no wall-clock values), so a rerun rewrites it
+    bit for bit.
+    """
+    from sharedsteer.sim.recorder import Recorder
+
+    _record_call(out_dir, trial["run_id"])
+    result = _fake_result(trial, out_dir)
+    rng = np.random.default_rng([trial["seed"], 7])
+    rec = Recorder(Path(out_dir) / result["log"], ["lateral_offset", "steering_angle"],
+                   metadata={"run_id": trial["run_id"], "seed": trial["seed"], "scheme": trial["scheme"]},
+                   period=0.01, flush_seconds=1.0)
+    rec.reset(None)
+    for k in range(600):  # 6 s at 100 Hz: six flushed batches
+        rec.update(k * 0.01, {"lateral_offset": float(rng.normal(0.0, 0.1)),
+                              "steering_angle": float(np.sin(k * 0.01))})
+        if k % 100 == 99:
+            time.sleep(0.02)
+    rec.close("terminated")
+    return result
+
+
+def sigkill_runs(study: str | Path, out_dir: str | Path, *, kills: int, seed: int = 18,
+                 trial_function: str = "sharedsteer.studies._testing:recorded_trial", pool_every: int = 3,
+                 max_delay_s: float = 0.3, env: dict | None = None) -> list[dict]:
+    """Fault injection: run ``sharedsteer study run STUDY --out OUT`` in a subprocess ``kills``
+    times, each killed with SIGKILL at a random point (0 to ``max_delay_s`` after it began its
+    first or, drawn at random, its second trial), and check after each kill what a crash may
+    not do.
+
+    Every ``pool_every``-th runner uses a local pool of two workers, the others run serially.
+    The study must run every trial on its own (no sessions), so that a completed trial never
+    needs to run again.
+
+    Returns
+    -------
+    list of dict
+        One per kill: ``delay_s`` (after the first trial began), ``killed`` (False when the
+        runner had already finished), ``wall_s``, ``completed`` (verified completed trials
+        after the kill) and ``violations`` (one line each: a corrupt catalog, a bad log counted
+        completed, a completed trial lost or run again; empty when all is well).
+    """
+    import random
+    import sqlite3
+    import subprocess
+    import sys
+
+    from sharedsteer.studies import catalog
+    from sharedsteer.studies.runner import WATCHDOG_PERIOD_S
+
+    out = Path(out_dir)
+    rng = random.Random(seed)
+    done: set[str] = set()
+    report = []
+    for k in range(kills):
+        workers = 2 if k % pool_every == 1 else 1
+        before = len(read_calls(out))
+        t0 = time.monotonic()
+        runner = subprocess.Popen(
+            [sys.executable, "-m", "sharedsteer.cli.main", "study", "run", str(study), "--out", str(out),
+             "--workers", str(workers), "--trial-function", trial_function, "--no-progress"],
+            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        # the kill point: within the first or second trial this runner begins, at a random delay
+        starts = rng.randint(1, 2)
+        deadline = time.monotonic() + 120.0
+        while len(read_calls(out)) < before + starts and runner.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        delay = rng.uniform(0.0, max_delay_s)
+        time.sleep(delay)
+        killed = runner.poll() is None
+        runner.kill()
+        runner.wait()
+        if workers > 1:  # let the killed runner's workers notice (their watchdog) before counting calls
+            time.sleep(3 * WATCHDOG_PERIOD_S)
+        violations = []
+        with closing(sqlite3.connect(out / catalog.CATALOG_NAME)) as conn:
+            if conn.execute("PRAGMA integrity_check").fetchone() != ("ok",):
+                violations.append("the catalog fails SQLite's integrity check")
+            good, bad = catalog.verify_completed(conn, out)
+        violations += [f"bad log counted completed: {r}: {why}" for r, why in sorted(bad.items())]
+        violations += [f"completed trial lost: {r}" for r in sorted(done - good)]
+        violations += [f"completed trial run again: {r}" for r in sorted(set(read_calls(out)[before:]) & done)]
+        done = good
+        report.append({"kill": k, "workers": workers, "after_trial_start": starts, "delay_s": round(delay, 3),
+                       "killed": killed,
+                       "wall_s": round(time.monotonic() - t0, 2), "completed": len(good), "violations": violations})
+    return report
+
+
+def write_tiny_study(directory: str | Path) -> Path:
+    """Write ``tiny.toml`` (and its scenario) into ``directory``: the reduced Chapter 2 study of
+    the fault-injection test, two participants driving Manual and Haptic Shared Control four
+    times each (16 trials, four obstacles per trial), every trial on its own (no sessions)."""
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "scen.toml").write_text('name = "s"\ntrack = "chapter2"\n[obstacle_schedule]\ncount = 4\n'
+                                 'hidden_from_human = 1\nhidden_from_automation = 1\n')
+    study = d / "tiny.toml"
+    study.write_text('name = "tiny"\nchapter = 2\ndesign = "within"\nparticipants = 2\nscenario = "scen.toml"\n'
+                     '[[conditions]]\nscheme = "manual"\nrepetitions = 4\n'
+                     '[[conditions]]\nscheme = "hsc"\nrepetitions = 4\n'
+                     '[run.obstacle_schedule]\ncount = 4\nhidden_from_human = 1\nhidden_from_automation = 1\n'
+                     '[session]\ncarry_state = false\n')
+    return study
