@@ -12,7 +12,8 @@ import sys
 import tomllib
 from pathlib import Path
 
-_REQ = re.compile(r"^\s*([A-Za-z0-9_.-]+)(\[[^\]]*\])?\s*>=\s*([0-9][0-9A-Za-z.]*)\s*(,.*)?$")
+# name[extras] >= version [, more specifiers] [; environment marker]
+_REQ = re.compile(r"^\s*([A-Za-z0-9_.-]+)(\[[^\]]*\])?\s*>=\s*([0-9][0-9A-Za-z.]*)\s*(,[^;]*)?(;.*)?$")
 
 
 def lowest(pyproject: Path, extras: list[str]) -> list[str]:
@@ -25,7 +26,8 @@ def lowest(pyproject: Path, extras: list[str]) -> list[str]:
         m = _REQ.match(req)
         if m is None:
             raise SystemExit(f"{pyproject}: requirement {req!r} has no '>=' lower bound")
-        pins[m.group(1).lower()] = f"{m.group(1)}=={m.group(3)}"
+        marker = f"; {m.group(5)[1:].strip()}" if m.group(5) else ""
+        pins[m.group(1).lower()] = f"{m.group(1)}=={m.group(3)}{marker}"
     return sorted(pins.values())
 
 

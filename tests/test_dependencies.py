@@ -56,8 +56,10 @@ def test_the_lowest_constraints_pin_every_declared_bound():
     assert "scipy==1.11.1" in pins  # 1.11.0 is yanked
     assert "casadi==3.6.4" in pins  # 3.6.0-3.6.3 print HPIPM matrices to stdout
     for pin in pins:
-        name, version = pin.split("==")
+        name, version = pin.split(";")[0].strip().split("==")
         assert f">={version}" in _declared()[name.lower()].replace(" ", "")
+    # an environment marker is kept on the pin (evdev is Linux only)
+    assert "evdev==1.6; sys_platform == 'linux'" in pins
 
 
 def test_a_requirement_without_a_lower_bound_is_refused(tmp_path):
