@@ -33,7 +33,9 @@ the spec reports ``chi^2`` for them (3.3.1.1.1).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import functools
 import itertools
 import math
 import re
@@ -510,17 +512,19 @@ def _separation_warnings(design: _Design, y: np.ndarray, trials: np.ndarray | No
     if not design.factor_levels:
         return []
     names = list(design.factor_levels)
-    frame = design.frame[names].copy()
-    frame["_y"] = y
-    frame["_n"] = 1.0 if trials is None else trials
+    # cells in the order of a groupby over the factors (level order, observed cells only)
+    codes = np.column_stack([design.frame[n].cat.codes.to_numpy() for n in names])
+    cells, inverse = np.unique(codes, axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    events = np.bincount(inverse, y, minlength=len(cells))
+    trials_per_cell = np.bincount(inverse, np.ones_like(y) if trials is None else trials, minlength=len(cells))
     out = []
-    for key, g in frame.groupby(names, observed=True):
-        key = key if isinstance(key, tuple) else (key,)
-        label = ", ".join(f"{n}={k}" for n, k in zip(names, key))
-        if g["_y"].sum() == 0:
+    for c, key in enumerate(cells):
+        label = ", ".join(f"{n}={design.factor_levels[n][k]}" for n, k in zip(names, key))
+        if events[c] == 0:
             out.append(f"no events in cell ({label}): its estimate diverges (separation); "
                        "its Wald tests are unreliable")
-        elif kind == "binomial" and np.all(g["_y"] == g["_n"]):
+        elif kind == "binomial" and events[c] == trials_per_cell[c]:
             out.append(f"only events in cell ({label}): its estimate diverges (separation); "
                        "its Wald tests are unreliable")
     return out
@@ -558,48 +562,23 @@ class _GlmmObjective:
         self.u = np.zeros(n_groups)
         self.const = float(np.sum(special.gammaln(trials + 1) - special.gammaln(y + 1)
                                   - special.gammaln(trials - y + 1)))
-
-    def _g(self, eta_f, sigma, u):
-        eta = eta_f + sigma * u[self.gidx]
-        ll = self.y * eta - self.n * np.logaddexp(0.0, eta)
-        return np.bincount(self.gidx, ll, minlength=self.G) - 0.5 * u**2
-
-    def modes(self, beta, sigma):
-        eta_f = self.X @ beta
-        u = self.u.copy()
-        if sigma == 0.0:
-            u[:] = 0.0
-        g = self._g(eta_f, sigma, u)
-        for _ in range(100):
-            p = special.expit(eta_f + sigma * u[self.gidx])
-            grad = sigma * np.bincount(self.gidx, self.y - self.n * p, minlength=self.G) - u
-            curv = sigma**2 * np.bincount(self.gidx, self.n * p * (1 - p), minlength=self.G) + 1.0
-            step = grad / curv
-            # g is strictly concave; halve the Newton step where it would not increase g
-            t = np.ones(self.G)
-            for _half in range(30):
-                u_new = u + t * step
-                g_new = self._g(eta_f, sigma, u_new)
-                bad = g_new < g - 1e-12 * (1 + np.abs(g))
-                if not bad.any():
-                    break
-                t = np.where(bad, 0.5 * t, t)
-            u, g = u_new, g_new
-            if np.max(np.abs(t * step)) < 1e-11:
-                break
-        p = special.expit(eta_f + sigma * u[self.gidx])
-        curv = sigma**2 * np.bincount(self.gidx, self.n * p * (1 - p), minlength=self.G) + 1.0
-        self.u = u
-        return eta_f, u, curv
+        # rows with the same cluster and design row enter the likelihood only through their
+        # summed successes and trials (y eta - n log(1 + exp(eta)) is linear in y and n), so the
+        # compiled kernel runs on the collapsed rows: 99 instead of 990 for Chapter 2
+        keys, inverse = np.unique(np.column_stack([gidx.astype(float), X]), axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        self._Xc = np.ascontiguousarray(keys[:, 1:])
+        self._gc = keys[:, 0].astype(np.int64)
+        self._yc = np.bincount(inverse, y, minlength=len(keys)).astype(float)
+        self._nc = np.bincount(inverse, trials, minlength=len(keys)).astype(float)
 
     def loglik(self, beta, sigma) -> float:
-        eta_f, u, curv = self.modes(beta, sigma)
-        s = 1.0 / np.sqrt(curv)
-        terms = np.empty((self.G, self.z.size))
-        for k, zk in enumerate(self.z):
-            terms[:, k] = self._g(eta_f, sigma, u + s * zk) + self.logw[k]
-        per_cluster = np.log(s) + special.logsumexp(terms, axis=1) - 0.5 * math.log(2 * math.pi)
-        return float(per_cluster.sum() + self.const)
+        """Log-likelihood at (beta, sigma); updates the warm-start modes ``self.u``."""
+        from sharedsteer.analysis._glmm_kernel import glmm_loglik_kernel
+
+        eta_f = self._Xc @ np.asarray(beta, dtype=float)
+        ll = glmm_loglik_kernel(eta_f, self._yc, self._nc, self._gc, float(sigma), self.u, self.z, self.logw)
+        return float(ll + self.const)
 
 
 def glmm_loglik(data, formula: str, group: str, params: Sequence[float], sigma: float, *,
@@ -630,6 +609,47 @@ def glmm_loglik(data, formula: str, group: str, params: Sequence[float], sigma: 
     if not sigma >= 0:
         raise InputError(f"sigma must be >= 0 (logit scale), got {sigma}")
     return _GlmmObjective(design.X, y, n, gidx, G, n_quadrature).loglik(beta, float(sigma))
+
+
+@contextlib.contextmanager
+def _scipy_blas_threads(n: int):
+    """Limit scipy's bundled OpenBLAS to ``n`` threads within the block (a no-op elsewhere).
+
+    scipy's L-BFGS-B calls BLAS on matrices of a few dozen elements; with the OpenBLAS thread
+    pool awake each call waits for the other threads, which on this 2-core machine, shared
+    with other work, measured 7-9 ms per iteration instead of 0.2 ms: most of a GLMM fit. The
+    thread count is restored after. scipy wheels bundle ``libscipy_openblas`` in ``scipy.libs``;
+    without it (a distribution build) nothing is changed.
+    """
+    lib = _scipy_openblas()
+    if lib is None:
+        yield
+        return
+    before = int(lib.scipy_openblas_get_num_threads())
+    lib.scipy_openblas_set_num_threads(int(n))
+    try:
+        yield
+    finally:
+        lib.scipy_openblas_set_num_threads(before)
+
+
+@functools.lru_cache(maxsize=1)
+def _scipy_openblas():
+    import ctypes
+    import glob
+    import os
+
+    import scipy
+
+    libs = os.path.join(os.path.dirname(os.path.dirname(scipy.__file__)), "scipy.libs")
+    for path in sorted(glob.glob(os.path.join(libs, "libscipy_openblas*.so*"))):
+        try:
+            lib = ctypes.CDLL(path)  # already loaded by scipy: this returns the same library
+        except OSError:
+            continue
+        if hasattr(lib, "scipy_openblas_set_num_threads") and hasattr(lib, "scipy_openblas_get_num_threads"):
+            return lib
+    return None
 
 
 def _check_quadrature(n_quadrature):
@@ -763,8 +783,9 @@ def fit_glmm_binomial(data, formula: str, group: str, *, n_quadrature: int = 1,
         return g
 
     bounds = [(None, None)] * p + [(0.0, None)]
-    res = optimize.minimize(negll, x0, jac=grad, method="L-BFGS-B", bounds=bounds,
-                            options={"maxiter": 2000, "ftol": 1e-15, "gtol": 1e-9, "maxcor": 30})
+    with _scipy_blas_threads(1):
+        res = optimize.minimize(negll, x0, jac=grad, method="L-BFGS-B", bounds=bounds,
+                                options={"maxiter": 2000, "ftol": 1e-15, "gtol": 1e-9, "maxcor": 30})
     x = res.x
     # polish with Newton steps on the finite-difference Hessian: L-BFGS-B stops on a flat
     # criterion a little short of the optimum, which matters for comparisons with lme4
