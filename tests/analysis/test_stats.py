@@ -392,6 +392,76 @@ def test_lmm_agrees_with_lme4_lmer(rng, tmp_path, require_executable):
     fit = S.fit_lmm(data, "y ~ scheme * fault", "participant")
     for name, c in fit.coefficients().items():
         assert c["estimate"] == pytest.approx(ref[_lme4_name(name)], rel=1e-4, abs=1e-5), name
-        assert c["se"] == pytest.approx(ref["se:" + _lme4_name(name)], rel=1e-3), name
-    assert fit.random_effects["participant"] == pytest.approx(ref["group"], rel=1e-3)
+        assert c["se"] == pytest.approx(ref["se:" + _lme4_name(name)], rel=1e-4), name
+    assert fit.random_effects["participant"] == pytest.approx(ref["group"], rel=1e-4)
     assert fit.scale == pytest.approx(ref["residual"], rel=1e-4)
+
+
+def _between_within(rng, n_participants=14):
+    """A between-participant factor (group) crossed with a within one (fault), unbalanced."""
+    rows = []
+    for i in range(n_participants):
+        g = ("a", "b")[i % 2]
+        b = rng.normal(0, 0.8)
+        for f in ("x", "y", "z"):
+            for _ in range(int(rng.integers(1, 4))):
+                rows.append({"participant": f"p{i:02d}", "group": g, "fault": f,
+                             "y": 1 + 0.5 * (g == "b") + 0.3 * (f == "y") + b + rng.normal(0, 1)})
+    return pd.DataFrame(rows)
+
+
+def test_lmm_agrees_with_statsmodels_mixedlm(rng):
+    """The closed-form random-intercept fit against statsmodels MixedLM (an independent optimiser)."""
+    import warnings
+
+    from statsmodels.regression.mixed_linear_model import MixedLM
+
+    data = _between_within(rng, 20)
+    for reml in (True, False):
+        fit = S.fit_lmm(data, "y ~ group * fault", "participant", reml=reml)
+        d = fit.design
+        gidx, _ = S._group_index(d.frame["participant"])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ref = MixedLM(d.y, d.X, groups=gidx).fit(reml=reml)
+        assert fit.loglik == pytest.approx(ref.llf, abs=1e-6)  # ours is the maximum, statsmodels near it
+        assert fit.loglik >= ref.llf - 1e-9
+        assert np.allclose(fit.params, ref.fe_params, rtol=0, atol=1e-4)
+        assert fit.random_effects["participant"] == pytest.approx(float(np.asarray(ref.cov_re)[0, 0]), rel=1e-3)
+        assert fit.scale == pytest.approx(ref.scale, rel=1e-4)
+
+
+R_LMERTEST = r"""
+suppressMessages(library(lmerTest))
+args <- commandArgs(trailingOnly = TRUE)
+d <- read.csv(args[1]); d$group <- factor(d$group); d$fault <- factor(d$fault)
+m <- lmer(y ~ group * fault + (1 | participant), data = d, REML = TRUE)
+a <- anova(m, type = 3, ddf = "Satterthwaite")
+write.csv(data.frame(term = rownames(a), F = a[["F value"]], df2 = a[["DenDF"]], p = a[["Pr(>F)"]]),
+          args[2], row.names = FALSE)
+"""
+
+
+def test_satterthwaite_df_agree_with_lmertest(rng, tmp_path, require_executable):
+    """Type III F tests with Satterthwaite df vs R lmerTest (Debian r-cran-lmertest)."""
+    import subprocess
+
+    rscript = require_executable("Rscript", "apt-get install --no-install-recommends r-base-core r-cran-lmertest")
+    if subprocess.run([rscript, "-e", "library(lmerTest)"], capture_output=True).returncode != 0:
+        pytest.skip("R package lmerTest not installed; install it with: "
+                    "apt-get install --no-install-recommends r-cran-lmertest")
+    data = _between_within(rng)
+    data.to_csv(tmp_path / "d.csv", index=False)
+    (tmp_path / "t.R").write_text(R_LMERTEST)
+    run = subprocess.run([rscript, str(tmp_path / "t.R"), str(tmp_path / "d.csv"), str(tmp_path / "o.csv")],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    ref = pd.read_csv(tmp_path / "o.csv").set_index("term")
+    fit = S.fit_lmm(data, "y ~ group * fault", "participant")
+    tests = fit.tests(ddf="satterthwaite")
+    for term in ("group", "fault", "group:fault"):
+        assert tests[term]["statistic"] == pytest.approx(ref.loc[term, "F"], rel=1e-4), term
+        assert tests[term]["df2"] == pytest.approx(ref.loc[term, "df2"], rel=1e-3), term
+        assert tests[term]["p"] == pytest.approx(ref.loc[term, "p"], rel=1e-3), term
+    # the between-participant factor has about participants - 2 df, far below the residual df
+    assert tests["group"]["df2"] < 20 < fit.tests()["group"]["df2"]

@@ -272,9 +272,10 @@ class ModelReport:
     reason : str
         Why the model is not estimable ("" when it is).
     tests : tuple of dict
-        ``{term, statistic, df1, df2, p, kind}``.
+        ``{term, statistic, df1, df2, p, kind}``; for the LMM also ``df2_satterthwaite`` and
+        ``p_satterthwaite`` (Satterthwaite denominator df, ``ModelFit.satterthwaite_df``).
     simple_effects : tuple of dict
-        ``{factor, within, level, statistic, df1, df2, p, kind}``.
+        ``{factor, within, level, statistic, df1, df2, p, kind}`` (LMM: with the same two).
     pairwise : tuple of dict
         ``{factor, within, level_a, level_b, effect, ci_low, ci_high, p, p_adjusted}``; ``effect``
         is ``level_a`` relative to ``level_b``.
@@ -412,13 +413,18 @@ def fit_model(kind: str, data, response: str, factors: Sequence[str], *, title: 
             else:
                 fit = stats.anova_type3(df, formula, levels=lv)
             tests = [{"term": t, **v} for t, v in fit.tests().items()]
+            if kind == "lmm":  # the Satterthwaite alternative (SPSS MIXED, lmerTest) beside it
+                for row, v in zip(tests, fit.tests(ddf="satterthwaite").values()):
+                    row.update(df2_satterthwaite=v["df2"], p_satterthwaite=v["p"])
             simple, pairs = [], []
             for f in factors:
                 pairs += _pairwise(fit, f, None, kind, adjustment)
             if len(factors) == 2 and interaction:
                 for f, g in (factors, factors[::-1]):
+                    sat = fit.simple_effects(f, g, ddf="satterthwaite") if kind == "lmm" else {}
                     for lvl, v in fit.simple_effects(f, g).items():
-                        simple.append({"factor": f, "within": g, "level": lvl, **v})
+                        extra = {"df2_satterthwaite": sat[lvl]["df2"], "p_satterthwaite": sat[lvl]["p"]} if sat else {}
+                        simple.append({"factor": f, "within": g, "level": lvl, **v, **extra})
                     pairs += _pairwise(fit, f, g, kind, adjustment)
     except (InputError, np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
         return not_estimable(f"the fit failed: {str(exc).splitlines()[0]}")
@@ -1275,7 +1281,7 @@ def _figure_html(f: _Figure) -> str:
             f'<a href="{_e(rel_svg.as_posix())}">{_e(rel_svg.name)}</a>.</figcaption></figure>')
 
 
-def _html(study, tables, models, figures, notes, csv_name, published) -> str:
+def _html(study, tables, models, figures, notes, csv_name, published, power_html: str = "") -> str:
     from sharedsteer import __version__
 
     trials = study.summary.get("trials") or {}
@@ -1286,7 +1292,8 @@ def _html(study, tables, models, figures, notes, csv_name, published) -> str:
             for i, m in enumerate(models)]
     toc += ['</ul></li><li><a href="#figures">Figures</a><ul>']
     toc += [f'<li><a href="#{_e(f.name)}">{_e(f.title)}</a></li>' for f in figures]
-    toc += ['</ul></li><li><a href="#notes">Notes</a></li>']
+    toc += ['</ul></li>' + ('<li><a href="#power">Power analysis</a></li>' if power_html else "")
+            + '<li><a href="#notes">Notes</a></li>']
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         f"<title>Study report: {_e(study.name)}</title><style>{_CSS}</style></head><body>",
@@ -1307,6 +1314,7 @@ def _html(study, tables, models, figures, notes, csv_name, published) -> str:
         "of the first level relative to the second, with 95 % confidence intervals.</p>",
         *(_model_html(m, i) for i, m in enumerate(models)),
         '<h2 id="figures">Figures</h2>', *(_figure_html(f) for f in figures),
+        *(['<h2 id="power">Power analysis</h2>', power_html] if power_html else []),
         '<h2 id="notes">Notes</h2><ul class="note">' + "".join(f"<li>{_e(n)}</li>" for n in notes)
         + ("" if notes else "<li>none</li>") + "</ul>",
         "</body></html>",
@@ -1401,7 +1409,12 @@ def build_report(study_dir: str | Path, out: str | Path, *, published: bool = Tr
         if k != 1.0:
             frame[f"{m}_{unit}"] = frame[m] * k
     frame.to_csv(csv, index=False)
-    text = _html(study, tables, models, figs, notes, csv.name, published)
+    # a power analysis stored with the study (`study power ... --out DIR/power`) is shown too
+    from sharedsteer.studies.power_report import find_power, power_section_html
+
+    found = find_power(study.study_dir)
+    power_html = power_section_html(found[0], found[1] / "figures" / "power_curves.png") if found else ""
+    text = _html(study, tables, models, figs, notes, csv.name, published, power_html)
     tmp = out.with_name(out.name + ".tmp")
     tmp.write_text(text, encoding="utf-8")
     tmp.replace(out)  # a reader never sees half a report

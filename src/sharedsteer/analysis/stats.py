@@ -104,13 +104,20 @@ def holm(pvalues: Sequence[float]) -> np.ndarray:
 
 
 def _adjust(pvalues: Sequence[float], method: str) -> np.ndarray:
-    """Adjusted p-values from statsmodels' ``multipletests`` (validated input, empty allowed)."""
-    from statsmodels.stats.multitest import multipletests
-
+    """Adjusted p-values, the values of statsmodels' ``multipletests`` (tested equal); written
+    here because ``multipletests`` runs a full garbage collection on every call (0.1-0.4 s),
+    which dominated the analysis of a replicated study in a power analysis."""
     p = _pvalues(pvalues)
-    if p.size == 0:
+    m = p.size
+    if m == 0:
         return p
-    return np.asarray(multipletests(p, method=method)[1], dtype=float)
+    if method == "bonferroni":
+        return np.minimum(1.0, m * p)
+    order = np.argsort(p, kind="stable")
+    stepped = np.maximum.accumulate(p[order] * np.arange(m, 0, -1))  # Holm's step-down
+    out = np.empty(m)
+    out[order] = np.minimum(1.0, stepped)
+    return out
 
 
 def _pvalues(pvalues: Sequence[float]) -> np.ndarray:
@@ -290,7 +297,7 @@ class ModelFit:
         return out
 
     # -- Wald tests --------------------------------------------------------------------------
-    def _wald(self, L: np.ndarray) -> dict[str, float]:
+    def _wald(self, L: np.ndarray, ddf: str = "residual") -> dict[str, float]:
         L = np.atleast_2d(L)
         # drop contrasts that are linear combinations of others (empty or repeated rows)
         u, s, vt = np.linalg.svd(L, full_matrices=False)
@@ -304,11 +311,78 @@ class ModelFit:
             return {"statistic": chi2, "df1": df1, "df2": None, "p": float(sps.chi2.sf(chi2, df1)),
                     "kind": "chi2"}
         F = chi2 / df1
-        return {"statistic": F, "df1": df1, "df2": float(self.df_resid),
-                "p": float(sps.f.sf(F, df1, self.df_resid)), "kind": "F"}
+        df2 = float(self.df_resid)
+        if ddf == "satterthwaite":
+            df2 = self.satterthwaite_df(L)
+        elif ddf != "residual":
+            raise InputError(f"ddf must be 'residual' or 'satterthwaite', got {ddf!r}")
+        return {"statistic": F, "df1": df1, "df2": df2, "p": float(sps.f.sf(F, df1, df2)), "kind": "F"}
+
+    # -- Satterthwaite degrees of freedom (LMM) ----------------------------------------------
+    @functools.cached_property
+    def _variance_parameters(self):
+        """(profile, theta = (sigma_b^2, sigma^2), asymptotic covariance of theta) of an LMM."""
+        if self.kind != "lmm":
+            raise InputError(f"Satterthwaite degrees of freedom are defined for the LMM, not for {self.kind!r}")
+        group = next(iter(self.random_effects))
+        gidx, groups = _group_index(self.design.frame[group])
+        prof = _RandomInterceptProfile(self.design.X, self.design.y, gidx, len(groups),
+                                       self.extra.get("method", "reml") == "reml")
+        theta = np.array([self.random_effects[group], self.scale])
+
+        def ll(t):
+            return prof.loglik(t[0] / t[1], t[1])
+
+        h = 1e-4 * np.maximum(theta, 1e-8 * theta[1])
+        H = _hessian(ll, theta, h)  # of the log-likelihood: its negative inverse is the covariance
+        return prof, theta, np.linalg.inv(-H)
+
+    def satterthwaite_df(self, L: np.ndarray) -> float:
+        """Satterthwaite denominator df of the F test of ``L beta = 0`` (LMM only).
+
+        For one contrast ``l``: ``nu = 2 (l C l')^2 / (g' A g)``, ``C(theta)`` the covariance of
+        the fixed effects as a function of the variance parameters ``theta = (sigma_b^2,
+        sigma^2)``, ``g`` its gradient (central differences) and ``A`` the asymptotic
+        covariance of ``theta`` (inverse of the negative Hessian of the (RE)ML log-likelihood).
+        For q contrasts, the q eigen-directions of ``L C L'`` give ``nu_m`` and
+        ``df = 2 E / (E - q)``, ``E = sum nu_m / (nu_m - 2)`` (2 when some ``nu_m <= 2``): the
+        method of SPSS MIXED and of R lmerTest (Kuznetsova et al. 2017), which the tests
+        check. At a zero random-intercept variance the residual df is returned.
+        """
+        prof, theta, A = self._variance_parameters
+        if theta[0] <= 0.0:
+            return float(self.df_resid)
+        L = np.atleast_2d(np.asarray(L, dtype=float))
+
+        def cov_at(t):
+            _beta, Amat, _Q = prof.gls(t[0] / t[1])
+            return t[1] * np.linalg.inv(Amat)
+
+        h = 1e-5 * theta
+        dC = [(cov_at(theta + e) - cov_at(theta - e)) / (2 * e.max()) for e in np.diag(h)]
+        w, P = np.linalg.eigh(L @ self.cov @ L.T)
+        nus = []
+        for m in range(len(w)):
+            l = P[:, m] @ L
+            g = np.array([l @ d @ l for d in dC])
+            nus.append(2.0 * w[m] ** 2 / float(g @ A @ g))
+        nus = np.array(nus)
+        if nus.size == 1:
+            return float(nus[0])
+        if np.all(np.abs(np.diff(nus)) < 1e-8):
+            return float(nus.mean())
+        if np.any(nus <= 2):
+            return 2.0
+        E = float(np.sum(nus / (nus - 2)))
+        return 2 * E / (E - nus.size)
 
     def _grid(self):
         """Cell-mean design rows over all factor-level combinations (covariates at their mean)."""
+        return self._cell_grid
+
+    @functools.cached_property
+    def _cell_grid(self):
+        # built once per fit: every test, simple effect and comparison reads it
         import pandas as pd
         import patsy
 
@@ -344,11 +418,13 @@ class ModelFit:
             K = np.kron(K, M)
         return K @ G
 
-    def tests(self) -> dict[str, dict[str, float]]:
+    def tests(self, ddf: str = "residual") -> dict[str, dict[str, float]]:
         """Wald tests of every model term: ``term -> {statistic, df1, df2, p, kind}``.
 
         Terms made only of factors are tested as Type III contrasts among cell means; a term
-        with a numeric covariate is tested on its own coefficients.
+        with a numeric covariate is tested on its own coefficients. ``ddf``: the denominator df
+        of the F tests, ``"residual"`` (``n - p``, SPSS GENLINMIXED, the default) or
+        ``"satterthwaite"`` (LMM only, :meth:`satterthwaite_df`).
         """
         out = {}
         d = self.design
@@ -360,14 +436,15 @@ class ModelFit:
                 L = np.zeros((len(cols), len(self.names)))
                 for r, c in enumerate(cols):
                     L[r, c] = 1.0
-            out[term] = self._wald(L)
+            out[term] = self._wald(L, ddf)
         return out
 
     def _require_factor(self, name: str) -> None:
         require_in("factor", name, list(self.design.factor_levels))
 
-    def simple_effects(self, factor: str, by: str) -> dict[Any, dict[str, float]]:
-        """Test of ``factor`` at each level of ``by`` (other factors averaged).
+    def simple_effects(self, factor: str, by: str, ddf: str = "residual") -> dict[Any, dict[str, float]]:
+        """Test of ``factor`` at each level of ``by`` (other factors averaged); ``ddf`` as in
+        :meth:`tests`.
 
         Returns ``by_level -> {statistic, df1, df2, p, kind}``.
         """
@@ -375,7 +452,7 @@ class ModelFit:
         self._require_factor(by)
         if factor == by:
             raise InputError(f"simple_effects needs two different factors, got factor=by={factor!r}")
-        return {lvl: self._wald(self._contrast([factor], {by: lvl})) for lvl in self.design.factor_levels[by]}
+        return {lvl: self._wald(self._contrast([factor], {by: lvl}), ddf) for lvl in self.design.factor_levels[by]}
 
     def _mean_rows(self, factor: str, at: Mapping[str, Any]) -> np.ndarray:
         names, shape, G = self._grid()
@@ -867,52 +944,109 @@ def _put(x, idx, v):
 def fit_lmm(data, formula: str, group: str, *, reml: bool = True,
             levels: Mapping[str, Sequence[Any]] | None = None,
             factors: Sequence[str] | None = None) -> ModelFit:
-    """Linear mixed model with a random intercept per ``group`` (statsmodels ``MixedLM``).
+    """Linear mixed model with a random intercept per ``group`` (REML or ML).
 
     Used for the continuous metrics (RMS Lateral Deviation, Approach Distance, Peak Excursion,
-    Excursion and Take-over Time, peaks and Driver Lag). Coefficient tests are Wald z (as
-    statsmodels reports them); term tests are F with ``df2 = n_obs - p`` (the SPSS residual df
-    of the spec; SPSS MIXED would use Satterthwaite df, which statsmodels does not provide).
+    Excursion and Take-over Time, peaks and Driver Lag). ``y_ij = x_ij beta + b_i + e_ij``,
+    ``b_i ~ N(0, sigma_b^2)``, ``e_ij ~ N(0, sigma^2)``: the model of statsmodels ``MixedLM``
+    and ``lme4::lmer(y ~ x + (1 | group))``, fitted in closed form up to one dimension (see
+    :func:`_fit_random_intercept`; agreement with both is tested). Coefficient tests are Wald
+    z; term tests are F with ``df2 = n_obs - p`` (the SPSS residual df of the spec; SPSS MIXED
+    would use Satterthwaite df, given by :meth:`ModelFit.satterthwaite_df`).
 
     Parameters
     ----------
     data, formula, group, levels, factors
         As in :func:`fit_glmm_binomial`; the response is continuous.
     reml : bool, default True
-        Restricted maximum likelihood (SPSS and statsmodels default) or ML.
+        Restricted maximum likelihood (SPSS, statsmodels and lme4 default) or ML.
 
     Returns
     -------
     ModelFit
         ``random_effects = {group: variance}``, ``scale`` the residual variance, ``loglik`` the
-        (RE)ML criterion that statsmodels reports.
+        maximised (RE)ML log-likelihood (statsmodels' ``llf``; lme4's ``logLik``).
     """
-    from statsmodels.regression.mixed_linear_model import MixedLM
-
     if not isinstance(group, str) or not group:
         raise InputError(f"group must name the participant column, got {group!r}")
     design = _build_design(data, formula, levels=levels, factors=factors, extra=[group])
     gidx, groups = _group_index(design.frame[group])
     if len(groups) < 2:
         raise InputError(f"group {group!r} has {len(groups)} level; a random intercept needs at least 2")
-    model = MixedLM(design.y, design.X, groups=gidx)
-    notes = []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        res = model.fit(reml=reml)
-    for w in caught:
-        msg = str(w.message).splitlines()[0]
-        if msg not in notes:
-            notes.append(msg)
     p = design.X.shape[1]
-    cov = np.asarray(res.cov_params())[:p, :p]
+    if len(design.y) <= p:
+        raise InputError(f"the LMM needs more observations ({len(design.y)}) than coefficients ({p})")
+    fit = _fit_random_intercept(design.X, design.y, gidx, len(groups), reml)
+    notes = []
+    if fit["var_b"] == 0.0:
+        notes.append("The MLE may be on the boundary of the parameter space: random-intercept variance 0")
     return ModelFit(
-        kind="lmm", formula=formula, names=design.names, params=np.asarray(res.fe_params, dtype=float),
-        cov=cov, df_resid=float(len(design.y) - p), loglik=float(res.llf),
-        random_effects={group: float(np.asarray(res.cov_re)[0, 0])}, n_obs=int(len(design.y)),
-        n_groups=len(groups), scale=float(res.scale), converged=bool(res.converged), warnings=tuple(notes),
-        design=design, extra={"method": "reml" if reml else "ml"},
+        kind="lmm", formula=formula, names=design.names, params=fit["beta"], cov=fit["cov"],
+        df_resid=float(len(design.y) - p), loglik=fit["loglik"], random_effects={group: fit["var_b"]},
+        n_obs=int(len(design.y)), n_groups=len(groups), scale=fit["scale"], converged=True, warnings=tuple(notes),
+        design=design, extra={"method": "reml" if reml else "ml", "_lmm": fit["profile"]},
     )
+
+
+class _RandomInterceptProfile:
+    """Sufficient statistics of a random-intercept LMM and its (RE)ML log-likelihood.
+
+    With ``gamma = sigma_b^2 / sigma^2`` the inverse covariance of cluster i is
+    ``(I - c_i J) / sigma^2``, ``c_i = gamma / (1 + n_i gamma)``, so every quantity of the fit
+    is a sum over clusters of the per-cluster sums of x, y and their products: the GLS
+    estimate, the residual quadratic form ``Q`` and ``log det(X' H^-1 X)`` cost O(G p^2) per
+    value of gamma. The log-likelihood with sigma^2 profiled out (``Q / (N - p)`` for REML,
+    ``Q / N`` for ML) is maximised over gamma alone.
+    """
+
+    def __init__(self, X, y, gidx, G, reml):
+        self.N, self.p = X.shape
+        self.reml = bool(reml)
+        self.n = np.bincount(gidx, minlength=G).astype(float)
+        self.Sx = np.zeros((G, self.p))
+        np.add.at(self.Sx, gidx, X)
+        self.Sy = np.bincount(gidx, y, minlength=G)
+        self.XtX, self.Xty, self.yty = X.T @ X, X.T @ y, float(y @ y)
+
+    def gls(self, gamma):
+        c = gamma / (1.0 + self.n * gamma)
+        A = self.XtX - (self.Sx * c[:, None]).T @ self.Sx
+        b = self.Xty - (self.Sx * c[:, None]).T @ self.Sy
+        beta = np.linalg.solve(A, b)
+        Q = self.yty - float(np.sum(c * self.Sy**2)) - float(beta @ b)
+        return beta, A, max(Q, 1e-300)
+
+    def loglik(self, gamma, sigma2=None):
+        """(RE)ML log-likelihood at ``gamma``; with ``sigma2`` given, not profiled."""
+        beta, A, Q = self.gls(gamma)
+        dof = self.N - self.p if self.reml else self.N
+        logdet_h = float(np.sum(np.log1p(self.n * gamma)))
+        logdet_a = float(np.linalg.slogdet(A)[1]) if self.reml else 0.0
+        if sigma2 is None:
+            return -0.5 * (dof * (math.log(2 * math.pi) + math.log(Q / dof) + 1.0) + logdet_h + logdet_a)
+        # V = sigma^2 H: log|V| = N log sigma^2 + log|H|, and for REML log|X'V^-1 X| = log|A| - p log sigma^2
+        return -0.5 * (dof * math.log(2 * math.pi) + dof * math.log(sigma2) + logdet_h + logdet_a + Q / sigma2)
+
+
+def _fit_random_intercept(X, y, gidx, G, reml) -> dict:
+    """REML/ML fit of the random-intercept LMM over ``gamma`` (coarse grid, then Brent)."""
+    prof = _RandomInterceptProfile(X, y, gidx, G, reml)
+    grid = np.linspace(-20.0, 12.0, 33)  # log gamma: variance ratios 2e-9 .. 1.6e5
+    vals = [prof.loglik(math.exp(t)) for t in grid]
+    k = int(np.argmax(vals))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+    res = optimize.minimize_scalar(lambda t: -prof.loglik(math.exp(t)), bounds=(lo, hi), method="bounded",
+                                   options={"xatol": 1e-10, "maxiter": 500})
+    t_best, ll_best = float(res.x), -float(res.fun)
+    gamma = math.exp(t_best)
+    ll0 = prof.loglik(0.0)
+    if ll0 >= ll_best or (k == 0 and t_best <= grid[0] + 1e-6):
+        gamma, ll_best = 0.0, max(ll0, ll_best) if ll0 >= ll_best else ll0
+    beta, A, Q = prof.gls(gamma)
+    scale = Q / (prof.N - prof.p if reml else prof.N)
+    cov = scale * np.linalg.inv(A)
+    return {"beta": beta, "cov": 0.5 * (cov + cov.T), "scale": float(scale), "var_b": float(gamma * scale),
+            "loglik": float(prof.loglik(gamma)), "profile": prof}
 
 
 def fit_poisson(data, formula: str, *, exposure: str | None = None,

@@ -72,11 +72,18 @@ def _demo(args) -> int:
         print("   " + scheme.ljust(15) + "".join(f"{r:>22}" for r in row))
     print(f"   study directory: {result.study_dir} (summary.json, obstacles.csv, runs.csv, study.sqlite, logs/)")
     from sharedsteer.analysis.report import build_report
+    from sharedsteer.studies.power import run_power
 
+    # a small power run on the demo's own participants as the pool (no new simulation); its
+    # power/ directory is shown by the report below
+    power = run_power("ch2", result.study_dir / "power", sizes=[11], replications=20, seed=args.seed,
+                      pool_dir=result.study_dir, null=False, workers=args.workers, progress=False)
     report = build_report(result.study_dir, out / "ch2_report.html")
     print(f"3. Report with the tables, statistics and figures of 2.3: {report.html}")
     print("   Where the full virtual replication agrees with the published study, where it does not, "
           "and why: docs/virtual-studies.md.")
+    print(f"4. Power with 11 participants resampled from the demo's {power.data['pool']['participants']} "
+          f"(illustrative; a real run simulates a pool of 64: docs/studies.md): {power.headline()}")
     return 0 if res.success and not result.failed else 1
 
 

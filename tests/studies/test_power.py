@@ -1,0 +1,208 @@
+"""Power analysis: closed-form pools, null calibration, resampling vs fresh, executors agree."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sharedsteer.analysis.report import StudyData
+from sharedsteer.errors import InputError
+from sharedsteer.studies import power as P
+
+FAKE = "sharedsteer.studies._testing:fake_trial"
+
+# a small between design run by the fake trial: Manual Driving (hit probability 0.3 per
+# obstacle) against a coupled scheme with intended automation (0.05), four obstacles each
+TWO_GROUPS = """
+name = "two-groups"
+chapter = 3
+design = "between"
+participants = 8
+scenario = "ch3"
+[randomization]
+order = "randomized"
+assignment = "balanced"
+[[conditions]]
+scheme = "coupled_low"
+[[conditions]]
+scheme = "manual"
+[formal]
+obstacles_per_trial = [2, 2]
+[placement]
+start_station = [0.0, 5000.0]
+first_obstacle_distance = [150.0, 300.0]
+obstacle_gap = [250.0, 400.0]
+time_after_last_obstacle = 15.0
+no_obstacle_duration = 20.0
+[obstacle]
+lateral_offset = -2.0
+radius = 0.5
+trigger = { rule = "time_to_collision", time_to_collision = 1.0, enter_from = "right" }
+"""
+
+
+def metric_pool(groups: dict, per_group: int, rows_per: int, rng, *, hits=None, icc_sd=0.0) -> P.Pool:
+    """A Chapter 3 pool built from a synthetic metric table, no simulation.
+
+    ``groups``: scheme -> peak_excursion mean (m); ``hits``: scheme -> hit (0/1) of every
+    obstacle (default: no hits, so the hit models are not estimable and cost nothing).
+    """
+    rows = []
+    for scheme, mean in groups.items():
+        for i in range(per_group):
+            pid = f"{scheme}-{i:02d}"
+            b = rng.normal(0.0, icc_sd)
+            for j in range(rows_per):
+                rows.append({"run_id": f"{pid}-T{j:02d}", "participant": pid, "scheme": scheme, "obstacle_index": 0,
+                             "automation_behavior": "manual" if scheme == "manual" else "intended",
+                             "hit": int((hits or {}).get(scheme, 0)),
+                             "peak_excursion": mean + b + rng.normal(0.0, 0.3)})
+    obs = pd.DataFrame(rows)
+    for m in ("excursion_time", "take_over_time", "peak_steering_angle", "peak_driver_setpoint",
+              "peak_driver_torque", "driver_lag"):
+        obs[m] = np.nan  # not measured: those models are "not estimable" at once
+    study = StudyData(Path("."), "synthetic", 3, {}, obs, None, None, {})
+    strata, excluded = P.pool_strata(study, "between")
+    return P.Pool(study, "between", strata, excluded)
+
+
+def summarise(pool, kind, sizes, reps, seed=0, null_scheme=None, alpha=0.05):
+    chunks = {}
+    for n in sizes:
+        res, fail = P.replicate_effects(pool, kind, n, range(reps), seed, null_scheme)
+        chunks[f"{kind}-{n}"] = {"kind": kind, "size": n, "results": res, "failures": fail}
+    return P.power_summary(chunks, [kind], sizes, reps, alpha)[kind]
+
+
+def row(rows, effect):
+    return next(r for r in rows if r["effect"] == effect)
+
+
+def test_a_deterministic_difference_has_power_one_and_separated_hits_are_counted_failures(rng):
+    # peak excursion 1 m vs 3 m with 0.3 m noise: every replicated study detects it (closed form:
+    # the t statistic is ~ 2 m / (0.3 m sqrt(2 / 12)) > 20); one scheme always hits and the other
+    # never: the Wald test of a separated fit cannot tell, so every fit is a counted failure
+    pool = metric_pool({"coupled_low": 1.0, "manual": 3.0}, 10, 4, rng, hits={"manual": 1})
+    rows = summarise(pool, "power", [3, 5], 8)
+    lmm = row(rows, "Peak Excursion (intended automation / Manual Driving): scheme")
+    assert [p["rate"] for p in lmm["by_size"]] == [1.0, 1.0]
+    assert lmm["smallest_size_80"] == 3 and lmm["smallest_size_90"] == 3
+    assert lmm["by_size"][0]["ci_low"] == pytest.approx(0.025 ** (1 / 8), rel=1e-9)  # Clopper-Pearson, 8 of 8
+    hits = row(rows, "Obstacle Hits, intended automation / Manual Driving: scheme")
+    assert all(p["failed"] == 8 and p["rejected"] == 0 for p in hits["by_size"])
+    assert "separation" in next(iter(hits["by_size"][0]["failure_reasons"]))
+
+
+def test_the_null_design_rejects_at_alpha(rng):
+    # two groups drawn from one group's pool: the scheme has no effect by construction
+    pool = metric_pool({"coupled_low": 2.0, "manual": 1.0}, 40, 3, rng)
+    rows = summarise(pool, "null", [10], 200, null_scheme="coupled_low")
+    t1 = row(rows, "Peak Excursion (intended automation / Manual Driving): scheme")
+    p = t1["by_size"][0]
+    assert p["ci_low"] <= 0.05 <= p["ci_high"], p
+    assert not t1["anticonservative"]
+    assert set(t1) >= {"effect", "model", "kind", "by_size", "anticonservative"}
+
+
+def test_the_null_design_of_a_within_study_permutes_scheme_labels_within_participants(rng):
+    rows = []
+    for i in range(6):
+        for s in ("active_safety", "hsc", "autopilot"):
+            for r in range(3):
+                rows.append({"run_id": f"P{i}-{s}-{r}", "participant": f"P{i}", "scheme": s, "fault": "none",
+                             "hit": 0, "obstacle_index": 0, "rms_lateral_deviation": 1.0, "approach_distance": 1.0})
+    study = StudyData(Path("."), "w", 2, {}, pd.DataFrame(rows), None, None, {})
+    strata, _ = P.pool_strata(study, "within")
+    drawn = P.draw_study(P.Pool(study, "within", strata, ()), 4, rng, null_scheme="hsc")
+    per = drawn.obstacles.groupby(["participant", "scheme"]).size()
+    assert (per == 3).all() and len(per) == 4 * 3  # every participant keeps 3 runs of each label
+    before = {r: s for r, s in zip(study.obstacles["run_id"], study.obstacles["scheme"])}
+    moved = sum(before[r.split("-", 1)[1]] != s for r, s in zip(drawn.obstacles["run_id"], drawn.obstacles["scheme"]))
+    assert moved > 0  # labels are permuted, runs kept whole
+
+
+def test_draws_keep_groups_and_fault_halves_and_depend_only_on_the_stream(rng):
+    rows = []
+    for g in ("coupled_low", "manual"):
+        for i in range(6):
+            fault = ("idle", "adversarial")[i % 2] if g != "manual" else None
+            for beh in ["intended"] + ([fault] if fault else []):
+                rows.append({"run_id": f"{g}{i}-{beh}", "participant": f"{g}{i}", "scheme": g, "hit": 0,
+                             "automation_behavior": beh if g != "manual" else "manual", "obstacle_index": 0})
+    study = StudyData(Path("."), "s", 3, {}, pd.DataFrame(rows), None, None, {})
+    strata, _ = P.pool_strata(study, "between")
+    assert set(strata) == {("coupled_low", "adversarial"), ("coupled_low", "idle"), ("manual", None)}
+    pool = P.Pool(study, "between", strata, ())
+    a = P.draw_study(pool, 5, P._replicate_rng(3, "power", 5, 7))
+    b = P.draw_study(pool, 5, P._replicate_rng(3, "power", 5, 7))
+    pd.testing.assert_frame_equal(a.obstacles, b.obstacles)
+    per_group = a.obstacles.groupby("scheme")["participant"].nunique()
+    assert per_group.to_dict() == {"coupled_low": 5, "manual": 5}
+    faults = a.obstacles[a.obstacles["automation_behavior"].isin(["idle", "adversarial"])]
+    assert sorted(faults["automation_behavior"].value_counts().tolist()) == [2, 3]  # halves of 5
+
+
+def test_bad_arguments_are_one_line_errors(tmp_path):
+    with pytest.raises(InputError, match="--sizes item 'x'"):
+        P.parse_sizes("4,x")
+    with pytest.raises(InputError, match="below 2"):
+        P.parse_sizes("1,4")
+    with pytest.raises(InputError, match="--replications"):
+        P.run_power("ch3", tmp_path, sizes=[4], replications=0)
+    with pytest.raises(InputError, match="--null-scheme 'hsc' is not a condition"):
+        P.run_power("ch3", tmp_path, sizes=[4], replications=2, null_scheme="hsc")
+
+
+@pytest.fixture(scope="module")
+def two_groups(tmp_path_factory):
+    d = tmp_path_factory.mktemp("power")
+    path = d / "two_groups.toml"
+    path.write_text(TWO_GROUPS)
+    return path
+
+
+def test_resampling_agrees_with_fresh_studies(two_groups, tmp_path):
+    opts = dict(sizes=[8], alpha=0.05, seed=5, trial_function=FAKE, progress=False, null=False, workers=1)
+    # a large pool: its own sampling error (not part of the Monte Carlo interval) must be small
+    resampled = P.run_power(two_groups, tmp_path / "r", replications=50, pool_size=150, **opts)
+    fresh = P.run_power(two_groups, tmp_path / "f", replications=20, fresh=True, **opts)
+    effect = "Obstacle Hits, intended automation / Manual Driving: scheme"
+    a = row(resampled.data["power"], effect)["by_size"][0]
+    b = row(fresh.data["power"], effect)["by_size"][0]
+    # detections and failed (separated) fits: the same rates within Monte Carlo error
+    for key in ("rejected", "failed"):
+        pa, pb = a[key] / 50, b[key] / 20
+        pbar = (a[key] + b[key]) / (50 + 20)
+        se = math.sqrt(max(pbar * (1 - pbar), 0.05) * (1 / 50 + 1 / 20))
+        assert abs(pa - pb) < 3 * se, (key, a, b)
+    assert 0.1 < a["rate"] < 0.9 or 0.1 < a["failed"] / 50 < 0.9, a  # not a trivial 0 or 1
+    # the outputs and their documented fields
+    data = json.loads((tmp_path / "r" / "power.json").read_text())
+    assert data["method"] == "resample" and data["pool"]["participants"] == 300
+    assert {"study", "design", "alpha", "replications", "sizes", "size_unit", "power", "type1"} <= set(data)
+    page = (tmp_path / "r" / "power.html").read_text()
+    assert page.count("<table>") == 1 and "No null design was run" in page  # null=False
+    assert (tmp_path / "r" / "figures" / "power_curves.png").stat().st_size > 1000
+    assert "reach 80 %" in resampled.headline()
+
+
+def test_dask_and_the_local_pool_give_identical_results_and_fits_resume(two_groups, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    opts = dict(sizes=[3, 5], replications=4, alpha=0.05, seed=2, pool_size=8, trial_function=FAKE,
+                progress=False)
+    local = P.run_power(two_groups, tmp_path / "local", workers=2, **opts)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        dask = P.run_power(two_groups, tmp_path / "dask", scheduler=cluster.scheduler_address, **opts)
+    assert dask.data["power"] == local.data["power"]
+    assert dask.data["type1"] == local.data["type1"] and local.data["type1"]
+    # a rerun reads the finished chunks instead of fitting again; a lost chunk is refitted
+    chunk = sorted((tmp_path / "local" / "fits").glob("*.json"))[0]
+    chunk.unlink()
+    again = P.run_power(two_groups, tmp_path / "local", workers=1, **opts)
+    assert again.data["power"] == local.data["power"] and chunk.exists()
