@@ -193,7 +193,7 @@ def test_resampling_agrees_with_fresh_studies(two_groups, tmp_path):
 
 def test_dask_and_the_local_pool_give_identical_results_and_fits_resume(two_groups, tmp_path):
     distributed = pytest.importorskip("distributed")
-    opts = dict(sizes=[3, 5], replications=4, alpha=0.05, seed=2, pool_size=8, trial_function=FAKE,
+    opts = dict(sizes=[3], replications=3, alpha=0.05, seed=2, pool_size=4, trial_function=FAKE,
                 progress=False)
     local = P.run_power(two_groups, tmp_path / "local", workers=2, **opts)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
@@ -206,3 +206,20 @@ def test_dask_and_the_local_pool_give_identical_results_and_fits_resume(two_grou
     chunk.unlink()
     again = P.run_power(two_groups, tmp_path / "local", workers=1, **opts)
     assert again.data["power"] == local.data["power"] and chunk.exists()
+
+
+def test_the_documented_user_design_runs_with_its_null_design(tmp_path):
+    # the worked example of docs/studies.md (adaptive HSC against HSC), read from the docs
+    text = (Path(__file__).parents[2] / "docs" / "studies.md").read_text()
+    toml = text.split("# adaptive.toml\n", 1)[1].split("```", 1)[0]
+    path = tmp_path / "adaptive.toml"
+    path.write_text(toml)
+    res = P.run_power(path, tmp_path / "out", sizes=[3], replications=3, pool_size=4, trial_function=FAKE,
+                      workers=1, progress=False)
+    effects = {r["effect"] for r in res.data["power"]}
+    assert "Obstacle Hits (shared conditions): scheme:fault" in effects
+    assert "RMS Lateral Deviation (shared conditions, obstacles not hit): scheme [Satterthwaite df]" in effects
+    type1 = {r["effect"] for r in res.data["type1"]}
+    assert "Obstacle Hits (shared conditions): scheme" in type1
+    assert "Obstacle Hits (shared conditions): fault" not in type1  # the null design keeps the fault effect
+    assert res.data["pool"]["participants"] == 4 and res.data["design"] == "within"

@@ -76,7 +76,7 @@ def _demo(args) -> int:
 
     # a small power run on the demo's own participants as the pool (no new simulation); its
     # power/ directory is shown by the report below
-    power = run_power("ch2", result.study_dir / "power", sizes=[11], replications=20, seed=args.seed,
+    power = run_power("ch2", result.study_dir / "power", sizes=[11], replications=10, seed=args.seed,
                       pool_dir=result.study_dir, null=False, workers=args.workers, progress=False)
     report = build_report(result.study_dir, out / "ch2_report.html")
     print(f"3. Report with the tables, statistics and figures of 2.3: {report.html}")

@@ -244,7 +244,8 @@ def _row_positions(pool: Pool) -> dict:
     cached = getattr(pool, "_positions", None)
     if cached is None:
         codes = pool.study.obstacles["participant"]
-        cached = {pid: np.flatnonzero((codes == pid).to_numpy()) for ids in pool.strata.values() for pid in ids}
+        cached = {pid: np.flatnonzero((codes == pid).fillna(False).to_numpy(dtype=bool))
+                  for ids in pool.strata.values() for pid in ids}
         object.__setattr__(pool, "_positions", cached)  # a cache on a frozen dataclass
     return cached
 
@@ -306,10 +307,19 @@ def study_effects(study) -> dict[str, dict[str, Any]]:
 
 @lru_cache(maxsize=4)
 def _load_pool(pool_dir: str, design: str) -> Pool:
+    import pandas as pd
+
     from sharedsteer.analysis.report import load_study as load_study_dir
     from sharedsteer.studies.catalog import trials_frame
 
     study = load_study_dir(pool_dir)
+    # plain object columns: pandas' Arrow-backed strings cost more than the fits when every
+    # replicated study re-reads them (factor levels, patsy)
+    obs = study.obstacles.copy()
+    for c in obs.columns:
+        if pd.api.types.is_string_dtype(obs[c]) and not pd.api.types.is_object_dtype(obs[c]):
+            obs[c] = obs[c].astype(object).where(obs[c].notna(), None)
+    study = dataclasses.replace(study, obstacles=obs)
     runs = trials_frame(pool_dir)
     runs = runs.dropna(subset=["participant"])
     done = runs.groupby("participant")["status"].apply(lambda s: bool((s == "completed").all()))
