@@ -9,7 +9,7 @@ import pytest
 
 
 @pytest.mark.parametrize("module", ["sharedsteer.studies.protocol", "sharedsteer.studies.summary",
-                                    "sharedsteer.studies.sweep"])
+                                    "sharedsteer.studies.sweep", "sharedsteer.studies.power"])
 def test_docstring_examples(module):
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 0 and result.failed == 0

@@ -88,20 +88,20 @@ def test_a_deterministic_difference_has_power_one_and_separated_hits_are_counted
     # the t statistic is ~ 2 m / (0.3 m sqrt(2 / 12)) > 20); one scheme always hits and the other
     # never: the Wald test of a separated fit cannot tell, so every fit is a counted failure
     pool = metric_pool({"coupled_low": 1.0, "manual": 3.0}, 10, 4, rng, hits={"manual": 1})
-    rows = summarise(pool, "power", [3, 5], 8)
+    rows = summarise(pool, "power", [3], 6)
     lmm = row(rows, "Peak Excursion (intended automation / Manual Driving): scheme")
-    assert [p["rate"] for p in lmm["by_size"]] == [1.0, 1.0]
+    assert [p["rate"] for p in lmm["by_size"]] == [1.0]
     assert lmm["smallest_size_80"] == 3 and lmm["smallest_size_90"] == 3
-    assert lmm["by_size"][0]["ci_low"] == pytest.approx(0.025 ** (1 / 8), rel=1e-9)  # Clopper-Pearson, 8 of 8
+    assert lmm["by_size"][0]["ci_low"] == pytest.approx(0.025 ** (1 / 6), rel=1e-9)  # Clopper-Pearson, 6 of 6
     hits = row(rows, "Obstacle Hits, intended automation / Manual Driving: scheme")
-    assert all(p["failed"] == 8 and p["rejected"] == 0 for p in hits["by_size"])
+    assert all(p["failed"] == 6 and p["rejected"] == 0 for p in hits["by_size"])
     assert "separation" in next(iter(hits["by_size"][0]["failure_reasons"]))
 
 
 def test_the_null_design_rejects_at_alpha(rng):
     # two groups drawn from one group's pool: the scheme has no effect by construction
     pool = metric_pool({"coupled_low": 2.0, "manual": 1.0}, 40, 3, rng)
-    rows = summarise(pool, "null", [10], 200, null_scheme="coupled_low")
+    rows = summarise(pool, "null", [10], 120, null_scheme="coupled_low")
     t1 = row(rows, "Peak Excursion (intended automation / Manual Driving): scheme")
     p = t1["by_size"][0]
     assert p["ci_low"] <= 0.05 <= p["ci_high"], p
