@@ -499,7 +499,7 @@ class PowerResult:
         """A one-line statement: how many effects reach 80 % power at the largest size."""
         rows = self.data["power"]
         top = self.data["sizes"][-1]
-        tests = [r for r in rows if r["kind"] == "test"]
+        tests = [r for r in rows if r["kind"] == "test" and not r["effect"].endswith(SATTERTHWAITE)]
         reached = [r for r in tests if r["by_size"][-1]["rate"] >= 0.8]
         unit = self.data["size_unit"]
         best = max(tests, key=lambda r: r["by_size"][-1]["rate"], default=None)
@@ -668,7 +668,7 @@ def _run_fits(out: Path, pool_dir: str, design: str, sizes, replications, seed, 
         tasks.append({"id": cid, "pool_dir": pool_dir, "design": design, "kind": kind, "size": n, "reps": reps,
                       "seed": int(seed), "null_scheme": nscheme})
     by_id = {t["id"]: t for t in tasks}
-    n_workers = os.cpu_count() or 1 if workers is None else workers
+    n_workers = (os.cpu_count() or 1) if workers is None else workers
     client = connect_scheduler(scheduler, scheduler_timeout) if scheduler is not None else None
     from sharedsteer.studies.runner import _progress
 
