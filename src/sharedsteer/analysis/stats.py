@@ -349,9 +349,9 @@ class ModelFit:
         method of SPSS MIXED and of R lmerTest (Kuznetsova et al. 2017), which the tests
         check. At a zero random-intercept variance the residual df is returned.
         """
+        if self.kind == "lmm" and next(iter(self.random_effects.values())) <= 0.0:
+            return float(self.df_resid)  # no variance component to carry: the residual df
         prof, theta, A = self._variance_parameters
-        if theta[0] <= 0.0:
-            return float(self.df_resid)
         L = np.atleast_2d(np.asarray(L, dtype=float))
 
         def cov_at(t):

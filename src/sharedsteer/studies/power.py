@@ -430,9 +430,12 @@ def power_summary(chunks: Mapping[str, Mapping[str, Any]], kinds: Sequence[str],
                         cell["rejected"] += 1
                     meta.setdefault(eff, {"model": eff.rsplit(": ", 1)[0]})
         rows = []
+        tested_models = {meta[e]["model"] for e in per if not e.endswith(": (model)")}
         for eff, by_size in per.items():
             if kind == "null" and not _about_scheme(eff):
                 continue  # the null design leaves the other factors' effects in place
+            if eff.endswith(": (model)") and meta[eff]["model"] in tested_models:
+                continue  # its tests are listed, with the replications in which it failed
             pts = []
             for n in sizes:
                 cell = by_size.get(n, {"rejected": 0, "failed": 0, "tested": 0, "reasons": {}})
