@@ -612,7 +612,7 @@ def run_power(definition: StudyDefinition | str | Path, out_dir: str | Path, *, 
         pool = _load_pool(str(pool_dir), d.design)
         _load_pool.cache_clear()  # workers read the finished pool themselves
         pool_info = {"dir": str(pool_dir), "participants": sum(len(v) for v in pool.strata.values()),
-                     "per_group": pool_size if d.design == "between" else None,
+                     "per_group": (sum(len(v) for v in pool.strata.values()) // groups) if d.design == "between" else None,
                      "strata": {f"{g or 'all'}/{f or '-'}": len(ids) for (g, f), ids in pool.strata.items()},
                      "excluded_incomplete": list(pool.excluded), "failed_trials": failed_trials}
         chunks = _run_fits(out, str(pool_dir), d.design, sizes, replications, seed, kinds, nscheme,
