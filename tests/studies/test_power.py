@@ -223,3 +223,19 @@ def test_the_documented_user_design_runs_with_its_null_design(tmp_path):
     assert "Obstacle Hits (shared conditions): scheme" in type1
     assert "Obstacle Hits (shared conditions): fault" not in type1  # the null design keeps the fault effect
     assert res.data["pool"]["participants"] == 4 and res.data["design"] == "within"
+
+
+def test_a_study_directory_as_the_pool_and_the_report_shows_its_power(tmp_path):
+    # the flow of `make demo`: a study run, a power analysis drawing from its participants into
+    # STUDY/power, and `study report STUDY` showing it
+    from sharedsteer.analysis.report import build_report
+    from sharedsteer.studies.runner import run_study
+
+    study = run_study("ch2", tmp_path / "s", participants=2, seed=1, workers=1, trial_function=FAKE, progress=False)
+    res = P.run_power("ch2", study.study_dir / "power", sizes=[3], replications=2, pool_dir=study.study_dir,
+                      null=False, workers=1, progress=False)
+    assert res.data["pool"]["participants"] == 2 and not (study.study_dir / "power" / "pool").exists()
+    page = build_report(study.study_dir, tmp_path / "report.html", trajectories=False).html.read_text()
+    assert '<h2 id="power">Power analysis</h2>' in page and "smallest size reaching 80 %" in page
+    with pytest.raises(InputError, match="holds study 'ch2', not 'ch3'"):
+        P.run_power("ch3", tmp_path / "x", sizes=[3], replications=2, pool_dir=study.study_dir)
