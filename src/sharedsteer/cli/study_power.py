@@ -6,7 +6,7 @@ Registered after :mod:`sharedsteer.cli.study` (CLI modules load in alphabetical 
 
 from __future__ import annotations
 
-from sharedsteer.cli._common import print_json
+from sharedsteer.cli._common import positive_int, print_json, real
 from sharedsteer.cli.study import study_commands
 
 
@@ -49,10 +49,10 @@ def register(sub) -> None:
     p.add_argument("study", metavar="STUDY", help="ch2, ch3, or a study TOML file (docs/studies.md)")
     p.add_argument("--sizes", required=True,
                    help="participants per replicated study (per group for a between design), e.g. 6,11,16,24")
-    p.add_argument("--replications", type=int, default=200, help="replicated studies per size (default: 200)")
+    p.add_argument("--replications", type=positive_int(), default=200, help="replicated studies per size (default: 200)")
     p.add_argument("--out", required=True, help="output directory (the pool, the fits and the results)")
-    p.add_argument("--alpha", type=float, default=0.05, help="significance level (default: 0.05)")
-    p.add_argument("--pool-size", type=int, default=None,
+    p.add_argument("--alpha", type=real(low=0.0, high=1.0, low_open=True, high_open=True), default=0.05, help="significance level (default: 0.05)")
+    p.add_argument("--pool-size", type=positive_int(), default=None,
                    help="participants in the pool, per group for a between design (default: max(64, largest size))")
     p.add_argument("--pool", default=None, metavar="DIR",
                    help="use this study directory (`study run` output of the same study) as the pool "

@@ -347,7 +347,9 @@ def steering_parameters():
         ("wheel_inertia", "kg.m2", w.wheel_inertia, "J_S (spec 3.2.5)"),
         ("arm_inertia", "kg.m2", w.arm_inertia, "J_H (spec 3.2.5)"),
         ("centering_stiffness", "N.m/rad", w.centering_stiffness, "K_C of eq. 3.3"),
-        ("wheel_damping", "N.m.s/rad", w.wheel_damping, "B_S (chosen 0: eq. 3.4 exactly)"),
+        ("wheel_damping", "N.m.s/rad", w.wheel_damping, "B_S (chosen 0: eq. 3.4 exactly; the rig's back-EMF is 0.54)"),
+        ("wheel_friction", "N.m", w.wheel_friction, "Coulomb friction (chosen 0: eq. 3.4 exactly; the rig's is 0.67)"),
+        ("friction_velocity", "rad/s", w.friction_velocity, "regularisation of the friction, -F tanh(w / v)"),
         ("motor_torque_limit", "N.m", w.motor_torque_limit, "motor limit at the wheel (spec 2.2.2)"),
         ("steering_ratio", "", w.steering_ratio, "steering-wheel to road-wheel angle ratio (chosen 16)"),
         ("decoupled", "", 0.0, "1: steer-by-wire, the road wheels follow theta_A (spec 3.2.4)"),
@@ -370,7 +372,8 @@ def _steering_functions():
 
     sym = {n: ca.SX.sym(n) for n in (
         "theta", "omega", "theta_h", "dtheta_h", "theta_a", "road", "integral", "count", "tau_a", "dt", "law",
-        "k_a", "kp", "ki", "tol", "nsamp", "limit", "k_h", "b_h", "j_s", "j_h", "k_c", "b_s", "decoupled", "ratio")}
+        "k_a", "kp", "ki", "tol", "nsamp", "limit", "k_h", "b_h", "j_s", "j_h", "k_c", "b_s", "f_s", "v_f", "decoupled",
+        "ratio")}
     s = types.SimpleNamespace(**sym)
     if_else = ca.if_else
     tau_p = automation_torque.symbolic(s.k_a, s.theta_a, s.theta)
@@ -379,7 +382,8 @@ def _steering_functions():
     use_pi = s.law > 0.5
     law = (if_else(use_pi, tau_pi, tau_p), if_else(use_pi, integral_pi, s.integral), if_else(use_pi, count_pi, s.count))
     kern = types.SimpleNamespace(centering_stiffness=s.k_c, motor_torque_limit=s.limit, wheel_inertia=s.j_s,
-                                 arm_inertia=s.j_h, wheel_damping=s.b_s)
+                                 arm_inertia=s.j_h, wheel_damping=s.b_s, wheel_friction=s.f_s,
+                                 friction_velocity=s.v_f)
     new_theta, new_omega = steering_step_model.symbolic(s.theta, s.omega, s.theta_h, s.dtheta_h, s.k_h, s.b_h,
                                                         s.tau_a, s.road, kern, s.dt)
     tau_h = arm_torque.symbolic(s.k_h, s.b_h, s.theta_h, s.dtheta_h, s.theta, s.omega)
@@ -394,7 +398,7 @@ def _steering_functions():
     return (fn("st_law", ("theta_a", "theta", "integral", "count", "dt", "law", "k_a", "kp", "ki", "tol", "nsamp",
                           "limit"), (("tau_out", law[0]), ("integral_out", law[1]), ("count_out", law[2]))),
             fn("st_step", ("theta", "omega", "theta_h", "dtheta_h", "k_h", "b_h", "tau_a", "road", "j_s", "j_h",
-                           "k_c", "b_s", "limit", "dt"), (("theta_out", new_theta), ("omega_out", new_omega))),
+                           "k_c", "b_s", "f_s", "v_f", "limit", "dt"), (("theta_out", new_theta), ("omega_out", new_omega))),
             fn("st_outputs", ("theta", "omega", "theta_h", "dtheta_h", "theta_a", "road", "tau_a", "k_h", "b_h",
                               "k_c", "limit", "decoupled", "ratio"),
                (("driver_torque", tau_h), ("motor_torque", motor), ("road_wheel_angle", delta))))
@@ -406,7 +410,7 @@ _STEERING_WRAPPER = r"""
 #define N_OUT 6
 #define N_PAR {n_par}
 #define GUID "{guid}"
-enum {{ P_LAW, P_KA, P_KP, P_KI, P_TOL, P_NSAMP, P_KH, P_BH, P_JS, P_JH, P_KC, P_BS, P_LIMIT, P_RATIO, P_DEC, P_DT,
+enum {{ P_LAW, P_KA, P_KP, P_KI, P_TOL, P_NSAMP, P_KH, P_BH, P_JS, P_JH, P_KC, P_BS, P_FS, P_VF, P_LIMIT, P_RATIO, P_DEC, P_DT,
        P_TH0, P_W0 }};
 static const double st_defaults[N_PAR] = {{ {defaults} }};
 
@@ -536,7 +540,7 @@ FMI2_API fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Bool
   for (k = 0; k < n; ++k) {{  /* inputs held over the communication step, torques held over each sub-step */
     tau = st_automation_torque(m, 1);
     st_step(m->theta, m->omega, m->u[0], m->u[1], p[P_KH], p[P_BH], tau, m->u[3], p[P_JS], p[P_JH], p[P_KC],
-            p[P_BS], p[P_LIMIT], dt, &th, &w);
+            p[P_BS], p[P_FS], p[P_VF], p[P_LIMIT], dt, &th, &w);
     m->theta = th; m->omega = w;
   }}
   m->time = t + h;
