@@ -125,7 +125,8 @@ def test_message_and_connection_caps_close_with_a_reason(server):
         ws.send(json.dumps({"type": "survey", "answers": {"comments": "z" * MAX_MESSAGE_BYTES}}))
         with pytest.raises(ConnectionClosed) as e:
             ws.recv(timeout=5)
-        assert e.value.rcvd.code == 1009 and "exceeds limit" in e.value.rcvd.reason
+        # the reason is websockets' own: "... exceeds limit" (14+) or "over size limit" (13)
+        assert e.value.rcvd.code == 1009 and "limit" in e.value.rcvd.reason
     with contextlib.ExitStack() as stack:
         for _ in range(MAX_CONNECTIONS):
             stack.enter_context(_ws(server))
