@@ -401,6 +401,31 @@ def test_fit_model_reasons():
         report.fit_model("ols", df, "hit", ["scheme"], title="t")
 
 
+def test_a_separated_fit_shows_likelihood_ratio_tests_beside_the_wald_ones(tmp_path):
+    # scheme "never" hits none of 60 obstacles, "often" 30 of 60: the Wald test of a separated
+    # cell cannot reject (estimate and standard error diverge together); the likelihood ratio can
+    rows = [{"participant": f"P{i}", "scheme": s, "hit": int(s == "often" and k < 5)}
+            for i in range(6) for s in ("never", "often") for k in range(10)]
+    df = pd.DataFrame(rows)
+    m = report.fit_model("glmm", df, "hit", ["scheme"], title="t")
+    assert m.estimable and any("separat" in w for w in m.warnings)
+    (t,) = m.tests
+    assert t["p"] > 0.05 and t["p_lr"] < 1e-6
+    # the LR statistic against a hand-written one: the random intercept is at its boundary (no
+    # between-participant variance, every participant the same), so the GLMM is the logistic
+    # regression and 2 (ll_full - ll_null) with ll_full -> 60 log(1/2) and ll_null = 120 log(1/4) ...
+    p_hit = 30 / 120
+    ll_null = 30 * math.log(p_hit) + 90 * math.log(1 - p_hit)
+    ll_full = 60 * math.log(0.5)
+    assert t["statistic_lr"] == pytest.approx(2 * (ll_full - ll_null), rel=1e-3)
+    (pair,) = m.pairwise
+    assert pair["p_adjusted_lr"] == pytest.approx(t["p_lr"], rel=1e-6)  # one comparison: no correction
+    # a fit without separation has no such columns
+    mixed = df.assign(hit=[int(k < (3 if s == "never" else 6)) for s, k in
+                           zip(df["scheme"], list(range(10)) * 12)])
+    assert "p_lr" not in report.fit_model("glmm", mixed, "hit", ["scheme"], title="t").tests[0]
+
+
 def test_bad_inputs_give_clear_errors(tmp_path):
     with pytest.raises(InputError, match="does not exist"):
         report.load_study(tmp_path / "nowhere")

@@ -192,25 +192,35 @@ def fit_model(kind: str, data, response: str, factors: Sequence[str], *, title: 
             if kind == "lmm":  # the Satterthwaite alternative (SPSS MIXED, lmerTest) beside it
                 for row, v in zip(tests, fit.tests(ddf="satterthwaite").values()):
                     row.update(df2_satterthwaite=v["df2"], p_satterthwaite=v["p"])
+            # a separated cell makes its Wald test unable to reject (the estimate and its
+            # standard error diverge together): the likelihood-ratio test is given beside it
+            lr = kind in ("glmm", "poisson") and bool(fit.extra.get("_separated"))
+            if lr:
+                for row, v in zip(tests, fit.tests(method="lr").values()):
+                    row.update(statistic_lr=v["statistic"], p_lr=v["p"])
             simple, pairs = [], []
             for f in factors:
-                pairs += _pairwise(fit, f, None, kind, adjustment)
+                pairs += _pairwise(fit, f, None, kind, adjustment, lr)
             if len(factors) == 2 and interaction:
                 for f, g in (factors, factors[::-1]):
                     sat = fit.simple_effects(f, g, ddf="satterthwaite") if kind == "lmm" else {}
+                    lrs = fit.simple_effects(f, g, method="lr") if lr else {}
                     for lvl, v in fit.simple_effects(f, g).items():
                         extra = {"df2_satterthwaite": sat[lvl]["df2"], "p_satterthwaite": sat[lvl]["p"]} if sat else {}
+                        if lrs:
+                            extra.update(statistic_lr=lrs[lvl]["statistic"], p_lr=lrs[lvl]["p"])
                         simple.append({"factor": f, "within": g, "level": lvl, **v, **extra})
-                    pairs += _pairwise(fit, f, g, kind, adjustment)
+                    pairs += _pairwise(fit, f, g, kind, adjustment, lr)
     except (InputError, np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
         return not_estimable(f"the fit failed: {str(exc).splitlines()[0]}")
     return ModelReport(estimable=True, tests=tuple(tests), simple_effects=tuple(simple), pairwise=tuple(pairs),
                        warnings=tuple(notes) + tuple(fit.warnings), **base)
 
 
-def _pairwise(fit, factor, by, kind, adjustment) -> list[dict]:
+def _pairwise(fit, factor, by, kind, adjustment, lr: bool = False) -> list[dict]:
     out = []
-    for r in fit.pairwise(factor, by=by):
+    lrs = fit.pairwise(factor, by=by, method="lr") if lr else None
+    for i, r in enumerate(fit.pairwise(factor, by=by)):
         est, se = r["estimate"], r["se"]
         q = sps.t.ppf(0.975, r["df"]) if r["df"] else Z95
         lo, hi = est - q * se, est + q * se
@@ -220,6 +230,9 @@ def _pairwise(fit, factor, by, kind, adjustment) -> list[dict]:
         out.append({"factor": factor, "within": r.get("by") or {}, "level_a": r["level_a"], "level_b": r["level_b"],
                     "effect": est, "ci_low": lo, "ci_high": hi, "p": r["p"],
                     "p_adjusted": r["p_holm"] if adjustment == "holm" else r["p_bonferroni"]})
+        if lrs is not None:
+            q = lrs[i]
+            out[-1].update(p_lr=q["p"], p_adjusted_lr=q["p_holm"] if adjustment == "holm" else q["p_bonferroni"])
     return out
 
 
