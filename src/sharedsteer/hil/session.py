@@ -30,16 +30,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sharedsteer.analysis.metrics import obstacle_metrics
 from sharedsteer.errors import InputError
 from sharedsteer.hil.runtime import PlannerProcess, build_realtime_run, wait_for_device
 from sharedsteer.hil.survey import COMMENT_LIMIT, FREE_TEXT_ITEM, SURVEY_ITEMS, check_survey, terminal_survey
 from sharedsteer.scenarios.run import _automation_kind
-from sharedsteer.sim.log import read_log, recover
+from sharedsteer.sim.log import recover
 from sharedsteer.studies import catalog
 from sharedsteer.studies.protocol import expand, load_study, participant_rows
 from sharedsteer.studies.runner import study_identity
-from sharedsteer.studies.trial import trial_scenario
+from sharedsteer.studies.trial import obstacle_rows, trial_scenario
 
 __all__ = ["COMMENT_LIMIT", "FREE_TEXT_ITEM", "SURVEY_ITEMS", "SessionResult", "check_survey", "run_session",
            "survey_draft", "terminal_survey"]
@@ -126,35 +125,6 @@ def _identity(d, n: int, seed: int) -> dict:
     ident = study_identity(d, n, seed, sessions=True)
     ident["kind"] = "session"
     return ident
-
-
-def _obstacle_rows(rr, res, trial: dict, scenario, log_path: Path) -> list[dict]:
-    """Per-obstacle metrics of a finished trial, as the virtual trial function computes them."""
-    result = res.run
-    physical = list(result.obstacles)
-    if not physical:
-        return []
-    log = read_log(log_path)
-    md = rr.run.metadata
-    behavior = trial.get("automation_behavior") or ("manual" if trial["scheme"] == "manual" else "intended")
-    shapes, expansion = scenario.hit_boundaries([o.shape for o in physical])  # as a virtual trial
-    m = obstacle_metrics(log.data, rr.run.centerline, shapes,
-                         automation_behavior=behavior, vehicle_length=md["vehicle_length"],
-                         vehicle_width=md["vehicle_width"], expansion=expansion, lane_offset=scenario.lane_offset)
-    rows = []
-    for o, r in zip(physical, m["obstacles"]):
-        row = {"obstacle_index": o.index, "hit": int(r["hit"]), "world_hit": int(o.index in result.hits),
-               "min_clearance": result.clearances[o.index]}
-        keys = (("rms_lateral_deviation", "approach_distance") if trial.get("automation_behavior") is None else
-                ("peak_excursion", "excursion_time", "take_over_time", "peak_steering_angle", "peak_driver_setpoint",
-                 "peak_driver_torque", "driver_lag"))
-        for k in keys:
-            v = r.get(k)
-            row[k] = None if v is None else float(v)
-        if trial.get("automation_behavior") is not None:
-            row["automation_behavior"] = behavior
-        rows.append(row)
-    return rows
 
 
 def run_session(study, out_dir, *, wheel, participant: str | None = None, participants: int | None = None,
@@ -291,7 +261,7 @@ def run_session(study, out_dir, *, wheel, participant: str | None = None, partic
                     result.failed.append(t.run_id)
                     log(f"{t.run_id} ended in the safe state ({res.safe_reason}); rerun the session to repeat it")
                     break
-                rows = _obstacle_rows(rr, res, td, scenario, out / rel)
+                rows = obstacle_rows(td, scenario, rr.run, res.run)
                 catalog.record_completed(conn, td, {"status": res.status, "log": str(rel), "obstacles": rows,
                                                     "wall_time": res.wall_time}, started=started, finished=finished)
             result.completed.append(t.run_id)

@@ -23,7 +23,8 @@ from sharedsteer.analysis.metrics import obstacle_metrics
 from sharedsteer.driver.synthetic import DriverParams, draw_participant
 from sharedsteer.errors import InputError
 from sharedsteer.models.steering import TABLE_3_1
-from sharedsteer.scenarios.run import build_run
+from sharedsteer.scenarios.result import RunResult
+from sharedsteer.scenarios.run import Run, build_run
 from sharedsteer.scenarios.scenario import ObstacleSchedule, ObstacleSpec, Scenario, load_scenario
 from sharedsteer.schemes.registry import CHAPTER3
 from sharedsteer.sim.log import read_log
@@ -89,6 +90,78 @@ def acting_stiffness(data, default: float) -> float:
     return float(engaged.median()) if len(engaged) else float(default)
 
 
+def obstacle_rows(trial: dict, scenario: Scenario, run: Run, result: RunResult) -> list[dict]:
+    """The per-obstacle metrics rows of a finished run (2.2.5, 3.2.7), from its log.
+
+    The one home of a run's obstacle rows: the virtual trial (:func:`run_trial`) and a human
+    session (:func:`sharedsteer.hil.session.run_session`) both record these, so a participant's
+    rows and a synthetic participant's rows of the same trial have the same columns and values.
+    The metrics are computed with :func:`~sharedsteer.analysis.metrics.obstacle_metrics` on the
+    logged trajectory; hits by the scenario's boundary (3.2.7 for Chapter 3: the circumscribed
+    ellipse expanded by the vehicle), the world's exact check beside them as ``world_hit``; the
+    driver-setpoint and lag metrics of a Chapter 3 trial use the K_A that acted, read from the log
+    (:func:`acting_stiffness`).
+
+    Parameters
+    ----------
+    trial : dict
+        The JSON dict of a :class:`sharedsteer.studies.protocol.Trial` (``scheme`` and
+        ``automation_behavior`` are read).
+    scenario : Scenario
+        The trial's scenario (:func:`trial_scenario`).
+    run : Run
+        The assembled run (:func:`sharedsteer.scenarios.run.build_run`, or the ``run`` of a
+        real-time run): its centerline and vehicle metadata.
+    result : RunResult
+        What the run returned; its ``log`` is read.
+
+    Returns
+    -------
+    list of dict
+        One row per physical obstacle, in index order: ``obstacle_index``, ``hit`` (0/1),
+        ``world_hit`` (0/1), ``min_clearance`` (m), ``obstacle_kind`` (if the obstacle has one),
+        and either ``fault``, ``rms_lateral_deviation`` (m), ``approach_distance`` (m) (Chapter 2,
+        no automation behavior) or ``automation_behavior`` and the Chapter 3 metrics
+        (``peak_excursion`` m, ``excursion_time`` s, ``take_over_time`` s, ``peak_steering_angle``
+        rad, ``peak_driver_setpoint`` rad, ``peak_driver_torque`` N m, ``driver_lag`` s). [] for a
+        run without obstacles.
+    """
+    physical = list(result.obstacles)
+    if not physical:
+        return []
+    log = read_log(result.log)
+    scheme = str(trial["scheme"])
+    behavior = trial.get("automation_behavior") or ("manual" if scheme == "manual" else "intended")
+    interaction = TABLE_3_1.get(scheme if scheme in CHAPTER3 or scheme == "manual" else "", None) \
+        if trial.get("automation_behavior") is not None else None
+    if interaction is not None:
+        interaction = dataclasses.replace(interaction, automation_stiffness=acting_stiffness(
+            log.data, interaction.automation_stiffness))
+    # the scenario's definition of a hit (3.2.7 for Chapter 3: the circumscribed ellipse,
+    # expanded by the vehicle, against the trajectory); the world's exact check is world_hit
+    shapes, expansion = scenario.hit_boundaries([o.shape for o in physical])
+    m = obstacle_metrics(log.data, run.centerline, shapes,
+                         automation_behavior=behavior, vehicle_length=run.metadata["vehicle_length"],
+                         vehicle_width=run.metadata["vehicle_width"], expansion=expansion,
+                         lane_offset=scenario.lane_offset, interaction=interaction)
+    rows = []
+    for o, r in zip(physical, m["obstacles"]):
+        row = {"obstacle_index": o.index, "hit": int(r["hit"]), "world_hit": int(o.index in result.hits),
+               "min_clearance": result.clearances[o.index]}
+        if o.spec.kind:
+            row["obstacle_kind"] = o.spec.kind
+        if trial.get("automation_behavior") is None:
+            row.update(fault=_fault_of(o.spec), rms_lateral_deviation=r["rms_lateral_deviation"],
+                       approach_distance=r["approach_distance"])
+        else:
+            row["automation_behavior"] = behavior
+            for k in ("peak_excursion", "excursion_time", "take_over_time", "peak_steering_angle",
+                      "peak_driver_setpoint", "peak_driver_torque", "driver_lag"):
+                row[k] = r[k]
+        rows.append(row)
+    return rows
+
+
 def run_trial(trial: dict, out_dir: str, *, driver_state=None, driver_base: DriverParams | None = None) -> dict:
     """Run one trial; write ``out_dir/logs/<run_id>.parquet``; return its result record.
 
@@ -129,37 +202,7 @@ def run_trial(trial: dict, out_dir: str, *, driver_state=None, driver_base: Driv
     if run.planner is not None:
         _PLANNERS[key] = run.planner  # reuse the compiled NMPC in this worker
     result = run.run()
-    physical = list(result.obstacles)
-    rows = []
-    if physical:
-        log = read_log(out)
-        behavior = trial.get("automation_behavior") or ("manual" if scheme == "manual" else "intended")
-        interaction = TABLE_3_1.get(scheme if scheme in CHAPTER3 or scheme == "manual" else "", None) \
-            if trial.get("automation_behavior") is not None else None
-        if interaction is not None:
-            interaction = dataclasses.replace(interaction, automation_stiffness=acting_stiffness(
-                log.data, interaction.automation_stiffness))
-        # the scenario's definition of a hit (3.2.7 for Chapter 3: the circumscribed ellipse,
-        # expanded by the vehicle, against the trajectory); the world's exact check is world_hit
-        shapes, expansion = scenario.hit_boundaries([o.shape for o in physical])
-        m = obstacle_metrics(log.data, run.centerline, shapes,
-                             automation_behavior=behavior, vehicle_length=run.metadata["vehicle_length"],
-                             vehicle_width=run.metadata["vehicle_width"], expansion=expansion,
-                             lane_offset=scenario.lane_offset, interaction=interaction)
-        for o, r in zip(physical, m["obstacles"]):
-            row = {"obstacle_index": o.index, "hit": int(r["hit"]), "world_hit": int(o.index in result.hits),
-                   "min_clearance": result.clearances[o.index]}
-            if o.spec.kind:
-                row["obstacle_kind"] = o.spec.kind
-            if trial.get("automation_behavior") is None:
-                row.update(fault=_fault_of(o.spec), rms_lateral_deviation=r["rms_lateral_deviation"],
-                           approach_distance=r["approach_distance"])
-            else:
-                row["automation_behavior"] = behavior
-                for k in ("peak_excursion", "excursion_time", "take_over_time", "peak_steering_angle",
-                          "peak_driver_setpoint", "peak_driver_torque", "driver_lag"):
-                    row[k] = r[k]
-            rows.append(row)
+    rows = obstacle_rows(trial, scenario, run, result)
     return {"run_id": run_id, "log": str(rel), "status": result.status, "obstacles": rows, "survey": None,
             "wall_time": _time.perf_counter() - start, "driver_state": result.driver_state}
 
