@@ -1,5 +1,5 @@
 """One home for each constant of the spec (issue 17): Table 3.1, K_C, J_S, J_H in
-``models.steering``, the motor's limit in ``models.rig``; every other place derives from them."""
+``models.steering``, the motor's limit in ``models.rig_params``; every other place derives from them."""
 
 import ast
 import inspect
@@ -47,7 +47,7 @@ def test_the_motor_limit_is_the_rigs_stall_torque_at_the_wheel():
     assert Scenario().motor_torque_limit == limit
     assert SteeringParams().motor_torque_limit == limit
     assert MAX_MOTOR_TORQUE_NM == PIGains().max_torque == ProportionalGains().max_torque == limit
-    # the wire protocol writes the number out (no numba there); it must agree
+    # the wire protocol takes it from models.rig_params (no numba there)
     assert RigLimits().max_torque_nm == limit
     assert _default(torque_map_for, "rig_limit_nm") == limit
     assert _default(calibration_for_device, "rig_limit_nm") == limit
@@ -73,7 +73,7 @@ _HOMES = {
     5.96: {"models/steering.py"}, 18.46: {"models/steering.py"}, 1.98: {"models/steering.py"},
     0.094: {"models/steering.py"}, 0.048: {"models/steering.py"},
     0.725: {"models/steering.py"},  # Table 3.1 B_H at 3.3 N m (3.8 and 0.56 also size figures)
-    66.0: {"models/rig.py", "hil/rig.py"},
+    66.0: {"models/rig_params.py"},
 }
 
 

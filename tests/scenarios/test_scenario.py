@@ -1,5 +1,8 @@
 """Scenario files: built-ins, validation, seeded obstacle schedules."""
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -49,3 +52,12 @@ def test_bad_files_give_one_line_errors(tmp_path):
     p.write_text('[[obstacles]]\nstation = 10\nradius = 0\n')
     with pytest.raises(InputError, match="radius > 0"):
         load_scenario(p)
+
+
+def test_a_scenario_and_the_rig_protocol_load_without_the_compiled_backend():
+    # a scenario needs the rig's numbers (models.rig_params), not its model functions, and no road
+    # geometry: neither it nor the wire protocol imports numba (about 0.4 s, docs/architecture.md)
+    code = ("import sys, sharedsteer.scenarios.scenario as s, sharedsteer.hil.rig as r; "
+            "print('numba' in sys.modules, s.Scenario().motor_torque_limit, r.RigLimits().max_torque_nm)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "66.0", "66.0"]

@@ -94,6 +94,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from sharedsteer.errors import InputError
+from sharedsteer.models.rig_params import RIG
 
 PROTOCOL_VERSION = 2
 MAGIC = b"SW"
@@ -158,10 +159,9 @@ class RigLimits:
 
     max_angle_rad: float = 4.0 * math.pi
     max_rate_rad_s: float = 100.0
-    # models.rig.RIG.torque_limit, written out: this wire-protocol module stays free of numba
-    # (0.18 s to import instead of 0.71 s, python -X importtime); tests/hil/test_rig.py checks
-    # that the two agree, and the other hil modules take the limit from here
-    max_torque_nm: float = 66.0
+    # the rig's limit from models.rig_params, which (unlike models.rig) imports no numba: this
+    # wire-protocol module stays light to import; the other hil modules take the limit from here
+    max_torque_nm: float = RIG.torque_limit
 
     def wheel_problem(self, angle: float, rate: float, send_time: float) -> str:
         """Why a wheel packet is implausible ('' when it is fine)."""

@@ -25,8 +25,7 @@ import numpy as np
 
 from sharedsteer.datafile import check_fields, read_text
 from sharedsteer.errors import InputError, require_finite, require_in, require_positive
-from sharedsteer.models.rig import RIG
-from sharedsteer.road.obstacles import circumscribed
+from sharedsteer.models.rig_params import RIG
 
 BUILTIN = {"ch2": "ch2.toml", "ch3": "ch3.toml"}
 
@@ -213,7 +212,8 @@ class Scenario:
         How the Obstacle Hits metric of a study trial is decided: ``footprint`` (default) when
         the vehicle's rectangle overlaps the obstacle; ``circumscribed_ellipse``, the Chapter 3
         definition (3.2.7, Fig. 3.6), when the reference point's trajectory crosses the ellipse
-        that circumscribes the obstacle (:func:`sharedsteer.road.obstacles.circumscribed`)
+        that circumscribes the obstacle (:func:`sharedsteer.road.obstacles.circumscribed`,
+        :func:`sharedsteer.scenarios.world.hit_boundaries`)
         expanded by half the vehicle's length and width. The world's own collision check (a car
         physically touching) is the footprint in both cases.
     """
@@ -240,31 +240,6 @@ class Scenario:
     adversarial_station: float | None = None
     hit_test: str = "footprint"
     source: str = ""
-
-    def hit_boundaries(self, shapes) -> tuple[list, str]:
-        """The boundaries and the expansion the Obstacle Hits metric uses (:attr:`hit_test`).
-
-        Parameters
-        ----------
-        shapes : sequence of CircleObstacle or EllipseObstacle
-            The placed obstacles.
-
-        Returns
-        -------
-        tuple
-            ``(boundaries, expansion)`` for :func:`sharedsteer.analysis.metrics.obstacle_metrics`:
-            the shapes and ``"footprint"``, or their circumscribed ellipses and ``"semi_axes"``.
-
-        Examples
-        --------
-        >>> from sharedsteer.road.obstacles import EllipseObstacle
-        >>> (e,), how = Scenario(hit_test="circumscribed_ellipse").hit_boundaries([EllipseObstacle(0.0, 0.0, 0.25, 0.15)])
-        >>> round(e.semi_axis_along, 4), how
-        (0.3536, 'semi_axes')
-        """
-        if self.hit_test == "circumscribed_ellipse":
-            return [circumscribed(s) for s in shapes], "semi_axes"
-        return list(shapes), "footprint"
 
     def __post_init__(self):
         if self.wheel_damping is not None:

@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sharedsteer.road.obstacles import clearance, place_circle, place_ellipse
-from sharedsteer.scenarios.scenario import ObstacleSpec
+from sharedsteer.road.obstacles import circumscribed, clearance, place_circle, place_ellipse
+from sharedsteer.scenarios.scenario import ObstacleSpec, Scenario
 from sharedsteer.sim.component import Component
 
 
@@ -61,6 +61,40 @@ def entry_offset(spec, time_to_stop: float) -> tuple[float, float]:
     direction = 1.0 if spec.lateral_offset >= spec.entry_start_offset else -1.0
     remaining = min(spec.entry_speed * time_to_stop, abs(spec.lateral_offset - spec.entry_start_offset))
     return spec.lateral_offset - direction * remaining, direction * spec.entry_speed
+
+
+def hit_boundaries(scenario: Scenario, shapes) -> tuple[list, str]:
+    """The boundaries and the expansion the Obstacle Hits metric uses (``scenario.hit_test``).
+
+    A function of the world, not a method of :class:`~sharedsteer.scenarios.scenario.Scenario`:
+    the scenario stays data and imports no road geometry (nor, through it, numba).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run's scenario; its ``hit_test`` is read (``footprint`` or ``circumscribed_ellipse``,
+        3.2.7 and Fig. 3.6).
+    shapes : sequence of CircleObstacle or EllipseObstacle
+        The placed obstacles.
+
+    Returns
+    -------
+    tuple
+        ``(boundaries, expansion)`` for :func:`sharedsteer.analysis.metrics.obstacle_metrics`:
+        the shapes and ``"footprint"``, or their circumscribed ellipses and ``"semi_axes"``.
+
+    Examples
+    --------
+    >>> from sharedsteer.road.obstacles import EllipseObstacle
+    >>> (e,), how = hit_boundaries(Scenario(hit_test="circumscribed_ellipse"), [EllipseObstacle(0.0, 0.0, 0.25, 0.15)])
+    >>> round(e.semi_axis_along, 4), how
+    (0.3536, 'semi_axes')
+    >>> hit_boundaries(Scenario(), [])
+    ([], 'footprint')
+    """
+    if scenario.hit_test == "circumscribed_ellipse":
+        return [circumscribed(s) for s in shapes], "semi_axes"
+    return list(shapes), "footprint"
 
 
 class World(Component):

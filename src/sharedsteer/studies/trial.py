@@ -26,6 +26,7 @@ from sharedsteer.models.steering import TABLE_3_1
 from sharedsteer.scenarios.result import RunResult
 from sharedsteer.scenarios.run import Run, build_run
 from sharedsteer.scenarios.scenario import ObstacleSchedule, ObstacleSpec, Scenario, load_scenario
+from sharedsteer.scenarios.world import hit_boundaries
 from sharedsteer.schemes.registry import CHAPTER3
 from sharedsteer.sim.log import read_log
 
@@ -139,7 +140,7 @@ def obstacle_rows(trial: dict, scenario: Scenario, run: Run, result: RunResult) 
             log.data, interaction.automation_stiffness))
     # the scenario's definition of a hit (3.2.7 for Chapter 3: the circumscribed ellipse,
     # expanded by the vehicle, against the trajectory); the world's exact check is world_hit
-    shapes, expansion = scenario.hit_boundaries([o.shape for o in physical])
+    shapes, expansion = hit_boundaries(scenario, [o.shape for o in physical])
     m = obstacle_metrics(log.data, run.centerline, shapes,
                          automation_behavior=behavior, vehicle_length=run.metadata["vehicle_length"],
                          vehicle_width=run.metadata["vehicle_width"], expansion=expansion,
