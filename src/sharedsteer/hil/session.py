@@ -246,9 +246,8 @@ def run_session(study, out_dir, *, wheel, participant: str | None = None, partic
             res = rr.execute()
             rr.close()
             finished = _time.time()
-            ui_bridge = rr.components.get("ui")
             with closing(catalog.connect(out)) as conn:
-                if ui_bridge is not None and ui_bridge.stopped and not res.safe_reason:
+                if res.stopped and not res.safe_reason:
                     # aborted by the operator: never counted completed, driven again on resume
                     catalog.record_failed(conn, t.run_id, "stopped by the operator (aborted, not completed)",
                                           json.dumps(res.timing), started=started, finished=finished)
