@@ -29,10 +29,8 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "sharedsteer"
 
 # The packages (or modules) whose public API is fully documented; the check covers exactly these.
-# analysis/report.py and analysis/stats.py are being split and moved (issue 17); they join when
-# they have settled, and then analysis is listed as a whole.
-DOCUMENTED = ("models", "road", "automation", "analysis.figures", "analysis.interaction", "analysis.metrics",
-              "analysis.ratings", "rackforce", "dyad", "scenarios.result", "schemes.registry")
+DOCUMENTED = ("models", "road", "automation", "analysis", "rackforce", "dyad", "scenarios.result",
+              "schemes.registry")
 
 _HEADER = re.compile(r"^[ \t]*([A-Z][A-Za-z ]+)\n[ \t]*-{3,}[ \t]*$", re.M)
 

@@ -31,6 +31,17 @@ def bonferroni(pvalues: Sequence[float]) -> np.ndarray:
     Returns
     -------
     numpy.ndarray, shape (m,)
+        Adjusted p-values in the order of the input, capped at 1.
+
+    Raises
+    ------
+    InputError
+        For a p-value outside [0, 1] or not a number (raised by the shared check).
+
+    Examples
+    --------
+    >>> bonferroni([0.01, 0.04, 0.03]).tolist()
+    [0.03, 0.12, 0.09]
     """
     return _adjust(pvalues, "bonferroni")
 
@@ -52,6 +63,16 @@ def holm(pvalues: Sequence[float]) -> np.ndarray:
     -------
     numpy.ndarray, shape (m,)
         Adjusted p-values in the order of the input.
+
+    Raises
+    ------
+    InputError
+        For a p-value outside [0, 1] or not a number (raised by the shared check).
+
+    Examples
+    --------
+    >>> holm([0.01, 0.04, 0.03]).round(6).tolist()   # 3 x 0.01; 2 x 0.03; max(1 x 0.04, 0.06)
+    [0.03, 0.06, 0.06]
     """
     return _adjust(pvalues, "holm")
 

@@ -91,6 +91,19 @@ def glmm_loglik(data, formula: str, group: str, params: Sequence[float], sigma: 
     -------
     float
         The log-likelihood (including the binomial coefficients when ``trials`` is given).
+
+    Raises
+    ------
+    InputError
+        For ``params`` of the wrong length, a negative ``sigma``, or bad data, formula or
+        quadrature (as :func:`fit_glmm_binomial`).
+
+    Examples
+    --------
+    >>> import numpy as np, pandas as pd
+    >>> d = pd.DataFrame({"y": [0.0, 1.0, 1.0, 0.0], "g": [0, 0, 1, 1]})
+    >>> bool(np.isclose(glmm_loglik(d, "y ~ 1", "g", [0.0], 0.0), 4 * np.log(0.5)))   # sigma 0: plain logistic
+    True
     """
     design, y, n, gidx, G = _glmm_inputs(data, formula, group, trials, levels, factors)
     _check_quadrature(n_quadrature)
@@ -296,6 +309,12 @@ def fit_glmm_binomial(data, formula: str, group: str, *, n_quadrature: int = 1,
     -------
     ModelFit
         ``random_effects = {group: sigma^2}``; ``df_resid = n_obs - p`` (SPSS residual df).
+
+    Raises
+    ------
+    InputError
+        For fewer than two clusters, a response that is not 0/1 (or a count up to ``trials``),
+        a bad formula, factor, column or ``n_quadrature``.
 
     Examples
     --------

@@ -35,6 +35,34 @@ def lmm_run_effect(runs) -> Iterator[None]:
     Why a scoped setting: the study analysis selects the rows and columns of each model and calls
     :func:`fit_lmm` itself, so the run column does not reach it; the power analysis sets this
     around the analysis of a replicated study (``study power --run-effect``).
+
+    Parameters
+    ----------
+    runs : pandas.Series
+        The run id of every row of the data frames to be fitted, aligned on their index.
+
+    Yields
+    ------
+    None
+        Inside the block, :func:`fit_lmm` adds the run's random intercept.
+
+    Raises
+    ------
+    InputError
+        If ``runs`` is not a pandas Series.
+
+    Examples
+    --------
+    >>> import numpy as np, pandas as pd
+    >>> rng = np.random.default_rng(0)
+    >>> g, x = np.repeat(np.arange(8), 6), np.tile([0.0, 1.0], 24)
+    >>> d = pd.DataFrame({"y": 1.0 + 0.5 * x + rng.normal(0, 0.3, 8)[g] + rng.normal(0, 0.1, 48), "x": x, "g": g})
+    >>> with lmm_run_effect(pd.Series(np.repeat(np.arange(24), 2))):   # two rows per run
+    ...     fit = fit_lmm(d, "y ~ x", "g")
+    >>> sorted(fit.random_effects)
+    ['g', 'run within g']
+    >>> sorted(fit_lmm(d, "y ~ x", "g").random_effects)   # outside the block: unchanged
+    ['g']
     """
     # lazy: pandas costs 0.7 s at import (python -X importtime); only the frame helpers need it
     import pandas as pd
@@ -84,6 +112,24 @@ def fit_lmm(data, formula: str, group: str, *, reml: bool = True,
         ``random_effects = {group: variance}`` (and ``{nested: variance}`` with ``nested``),
         ``scale`` the residual variance, ``loglik`` the maximised (RE)ML log-likelihood
         (statsmodels' ``llf``; lme4's ``logLik``).
+
+    Raises
+    ------
+    InputError
+        For a missing ``group`` or ``nested`` name, fewer than two groups, no more observations
+        than coefficients, runs that miss rows of the data, or a bad formula, factor or column.
+
+    Examples
+    --------
+    >>> import numpy as np, pandas as pd
+    >>> rng = np.random.default_rng(0)
+    >>> g, x = np.repeat(np.arange(8), 6), np.tile([0.0, 1.0], 24)
+    >>> d = pd.DataFrame({"y": 1.0 + 0.5 * x + rng.normal(0, 0.3, 8)[g] + rng.normal(0, 0.1, 48), "x": x, "g": g})
+    >>> fit = fit_lmm(d, "y ~ x", "g")
+    >>> bool(abs(fit.params[1] - 0.5) < 3 * fit.coefficients()["x"]["se"]), fit.tests()["x"]["df2"]
+    (True, 46.0)
+    >>> bool(fit.random_effects["g"] > fit.scale)   # between-participant variance 0.09 vs residual 0.01
+    True
     """
     if not isinstance(group, str) or not group:
         raise InputError(f"group must name the participant column, got {group!r}")

@@ -59,6 +59,16 @@ def likelihood_ratio_when_separated(enabled: bool = True) -> Iterator[None]:
     ``numpy.errstate``) because the fits are called from the study analysis, which takes no
     statistics options: the power analysis sets it around the analysis of a replicated study.
 
+    Parameters
+    ----------
+    enabled : bool, default True
+        False keeps the Wald tests inside the block too (a caller's switch).
+
+    Yields
+    ------
+    None
+        Inside the block, the default test of a separated fit is the likelihood-ratio test.
+
     Examples
     --------
     >>> with likelihood_ratio_when_separated():
@@ -213,6 +223,32 @@ class ModelFit:
     converged : bool
     warnings : tuple of str
         Conditions worth reading before the tests (separation, boundary fits).
+    design : object
+        The model's design (response, design matrix, factor levels, the data frame used), from
+        which the follow-up tests build their contrasts.
+    extra : dict
+        Model-specific results (``anova_table``, ``deviance``, ``method``, ...); keys starting
+        with ``_`` are internal (the likelihood profile of the LMM, the refit of the LR test)
+        and are left out of :meth:`to_dict`.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> from sharedsteer.analysis.regression import anova_type3
+    >>> d = pd.DataFrame({"scheme": ["A", "B", "C"] * 4,
+    ...                   "y": [1.0, 2.1, 2.9, 1.2, 1.9, 3.1, 0.9, 2.0, 3.0, 1.1, 2.2, 2.8]})
+    >>> fit = anova_type3(d, "y ~ scheme")
+    >>> fit.names
+    ('Intercept', 'scheme[T.B]', 'scheme[T.C]')
+    >>> round(fit.coefficients()["scheme[T.B]"]["estimate"], 6)   # B's mean minus A's: 2.05 - 1.05
+    1.0
+    >>> [round(m["estimate"], 2) for m in fit.marginal_means("scheme")]
+    [1.05, 2.05, 2.95]
+    >>> first = fit.pairwise("scheme")[0]
+    >>> (first["level_a"], first["level_b"]), round(first["estimate"], 6), first["df"]
+    (('A', 'B'), -1.0, 9.0)
+    >>> sorted(fit.to_dict())[:3]
+    ['anova_table', 'coefficients', 'converged']
     """
 
     kind: str
@@ -233,8 +269,14 @@ class ModelFit:
 
     # -- coefficients ------------------------------------------------------------------------
     def coefficients(self) -> dict[str, dict[str, float]]:
-        """``name -> {estimate, se, z, p}`` (``t`` and df-based p when ``df_resid`` is set
-        for the ANOVA; z and normal p otherwise, as lme4, statsmodels MixedLM and GLM do)."""
+        """The coefficient table.
+
+        Returns
+        -------
+        dict
+            ``name -> {estimate, se, z, p}`` (``z`` is t and ``p`` df-based for the ANOVA,
+            with ``df_resid``; z and normal p otherwise, as lme4, statsmodels MixedLM and GLM do).
+        """
         se = np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
         out = {}
         for i, n in enumerate(self.names):
@@ -332,6 +374,11 @@ class ModelFit:
         ``rho = V* / (2 E*^2)``, ``m = 4 + (q + 2) / (q rho - 1)``, ``lambda = m / (E* (m - 2))``.
         Checked against R pbkrtest (``KRmodcomp``), which the tests compare.
 
+        Parameters
+        ----------
+        L : numpy.ndarray, shape (q, p) or (p,)
+            Contrast rows on the fixed effects; linearly dependent rows are dropped.
+
         Returns
         -------
         dict
@@ -386,6 +433,16 @@ class ModelFit:
         ``df = 2 E / (E - q)``, ``E = sum nu_m / (nu_m - 2)`` (2 when some ``nu_m <= 2``): the
         method of SPSS MIXED and of R lmerTest (Kuznetsova et al. 2017), which the tests
         check. At a zero random-intercept variance the residual df is returned.
+
+        Parameters
+        ----------
+        L : numpy.ndarray, shape (q, p) or (p,)
+            Contrast rows on the fixed effects.
+
+        Returns
+        -------
+        float
+            The denominator degrees of freedom.
         """
         if self.kind == "lmm" and min(self.random_effects.values()) <= 0.0:
             return float(self.df_resid)  # a variance component at zero: the residual df
@@ -433,6 +490,11 @@ class ModelFit:
         Unlike the Wald test it stays valid when a cell is separated (its estimate diverges
         and its standard error with it, so a Wald test can never reject): both
         log-likelihoods stay finite, the full one at its supremum.
+
+        Parameters
+        ----------
+        L : numpy.ndarray, shape (q, p) or (p,)
+            Contrast rows on the fixed effects; the test has ``rank(L)`` df.
 
         Returns
         -------
@@ -514,6 +576,18 @@ class ModelFit:
         only, :meth:`kenward_roger`: adjusted covariance, scaled F). ``method``: ``"wald"`` or
         ``"lr"`` (:meth:`likelihood_ratio`, GLMM and Poisson); by default Wald, except for a
         separated fit inside :func:`likelihood_ratio_when_separated`.
+
+        Parameters
+        ----------
+        ddf : str, default "residual"
+            ``"residual"``, ``"satterthwaite"`` or ``"kenward-roger"``.
+        method : str, optional
+            ``"wald"`` or ``"lr"``; None chooses as described above.
+
+        Returns
+        -------
+        dict
+            ``term -> {statistic, df1, df2, p, kind}`` (``kind`` ``F``, ``chi2`` or ``lr``).
         """
         lr = self._use_lr(method)
         out = {}
@@ -534,10 +608,26 @@ class ModelFit:
 
     def simple_effects(self, factor: str, by: str, ddf: str = "residual",
                        method: str | None = None) -> dict[Any, dict[str, float]]:
-        """Test of ``factor`` at each level of ``by`` (other factors averaged); ``ddf`` and
-        ``method`` as in :meth:`tests`.
+        """Test of ``factor`` at each level of ``by`` (other factors averaged).
 
-        Returns ``by_level -> {statistic, df1, df2, p, kind}``.
+        Parameters
+        ----------
+        factor : str
+            The factor tested.
+        by : str
+            Another factor, at each of whose levels ``factor`` is tested.
+        ddf, method : str
+            As in :meth:`tests`.
+
+        Returns
+        -------
+        dict
+            ``by_level -> {statistic, df1, df2, p, kind}``.
+
+        Raises
+        ------
+        InputError
+            For a name that is not a factor of the model, or ``factor == by``.
         """
         self._require_factor(factor)
         self._require_factor(by)
@@ -563,9 +653,19 @@ class ModelFit:
     def marginal_means(self, factor: str, by: str | None = None) -> list[dict[str, Any]]:
         """Estimated marginal means of ``factor`` (optionally within each level of ``by``).
 
-        Returns rows ``{factor, [by], estimate, se, response}``: ``estimate`` and ``se`` on the
-        link scale, ``response`` the inverse link of the estimate (a probability for the GLMM, a
-        rate for Poisson, the mean itself otherwise).
+        Parameters
+        ----------
+        factor : str
+            A factor of the model.
+        by : str, optional
+            Another factor; the means are given within each of its levels.
+
+        Returns
+        -------
+        list of dict
+            Rows ``{factor, [by], estimate, se, response}``: ``estimate`` and ``se`` on the link
+            scale, ``response`` the inverse link of the estimate (a probability for the GLMM, a
+            rate for Poisson, the mean itself otherwise).
         """
         self._require_factor(factor)
         by_levels = [None] if by is None else list(self.design.factor_levels[by])
@@ -610,6 +710,11 @@ class ModelFit:
             ``{level_a, level_b, [by], estimate, se, statistic, df, p, p_holm, p_bonferroni}``;
             ``statistic`` is t with ``df`` (``df_resid``, or the Satterthwaite df) or z when
             ``df`` is None; ``test`` is ``"lr"`` for likelihood-ratio p values.
+
+        Raises
+        ------
+        InputError
+            For an unknown ``ddf``, a name that is not a factor of the model, or ``by == factor``.
         """
         if ddf not in ("residual", "satterthwaite"):
             raise InputError(f"ddf must be 'residual' or 'satterthwaite', got {ddf!r}")
@@ -653,8 +758,18 @@ class ModelFit:
     def to_dict(self, *, posthoc: bool = False) -> dict[str, Any]:
         """The JSON structure of ``sharedsteer analysis <kind> --json``.
 
-        With ``posthoc``: marginal means, pairwise comparisons of every factor and, for each
-        pair of factors, simple main effects and pairwise comparisons within the other factor.
+        Parameters
+        ----------
+        posthoc : bool, default False
+            Add marginal means, pairwise comparisons of every factor and, for each pair of
+            factors, simple main effects and pairwise comparisons within the other factor.
+
+        Returns
+        -------
+        dict
+            ``model``, ``formula``, ``coefficients``, ``random_effects``, ``tests``, ``loglik``,
+            ``n_obs``, ``n_groups``, ``df_resid``, ``scale``, ``converged``, ``warnings``,
+            ``factor_levels``, the public ``extra`` entries and, with ``posthoc``, ``posthoc``.
         """
         out: dict[str, Any] = {
             "model": self.kind,

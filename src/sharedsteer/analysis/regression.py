@@ -40,6 +40,22 @@ def fit_poisson(data, formula: str, *, exposure: str | None = None,
     ModelFit
         Term tests are Wald chi-square (``df2`` None).
 
+    Raises
+    ------
+    InputError
+        For a response that is not a non-negative integer count, a non-positive exposure, or a
+        bad formula, factor or column (:func:`fit_glmm_binomial`).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> d = pd.DataFrame({"scheme": ["A", "B"] * 6, "hits": [0, 2, 1, 3, 0, 2, 1, 4, 0, 3, 1, 2]})
+    >>> fit = fit_poisson(d, "hits ~ scheme")
+    >>> round(fit.coefficients()["scheme[T.B]"]["estimate"], 4)   # log(16 / 3): the rate ratio's log
+    1.674
+    >>> fit.tests()["scheme"]["kind"], fit.tests()["scheme"]["df2"]
+    ('chi2', None)
+
     Notes
     -----
     A level with zero counts drives its coefficient to minus infinity (the spec's Decoupled with
@@ -105,11 +121,33 @@ def anova_type3(data, formula: str, *, levels: Mapping[str, Sequence[Any]] | Non
     gives the same F as ``statsmodels.stats.anova.anova_lm(typ=3)`` on a sum-to-zero-coded
     model (REFERENCES.md section 5) while keeping the treatment-coded coefficients.
 
+    Parameters
+    ----------
+    data, formula, levels, factors
+        As in :func:`fit_glmm_binomial`; the response is continuous (a survey rating).
+
     Returns
     -------
     ModelFit
         ``tests`` gives F, df1, df2 = residual df, p; ``extra["anova_table"]`` adds each term's
         sum of squares and the residual sum of squares.
+
+    Raises
+    ------
+    InputError
+        For no more observations than cell means, or a bad formula, factor or column.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> d = pd.DataFrame({"scheme": ["A", "B", "C"] * 4,
+    ...                   "y": [1.0, 2.1, 2.9, 1.2, 1.9, 3.1, 0.9, 2.0, 3.0, 1.1, 2.2, 2.8]})
+    >>> fit = anova_type3(d, "y ~ scheme")
+    >>> t = fit.tests()["scheme"]
+    >>> round(t["statistic"], 1), t["df1"], t["df2"]
+    (216.8, 2, 9.0)
+    >>> round(fit.extra["anova_table"]["Residual"]["sum_sq"], 3)   # the within-cell squares
+    0.15
     """
     design = _build_design(data, formula, levels=levels, factors=factors)
     X, y = design.X, design.y
