@@ -8,7 +8,7 @@ import pytest
 
 from sharedsteer.driver.synthetic import (DriverObservation, DriverParams, DriverState, SeenObstacle,
                                           SyntheticDriver, draw_participant)
-from sharedsteer.road.centerline import Centerline, Straight
+from sharedsteer.road.centerline import Arc, Centerline, Straight
 
 LINE = Centerline.from_segments([Straight(2000.0)])
 
@@ -396,3 +396,18 @@ def test_a_driver_that_switched_the_automation_on_itself_goes_along_with_its_tor
         return d.state.following
 
     assert following_after_push(True) and not following_after_push(False)
+
+
+def test_the_course_is_taken_relative_to_a_curved_road():
+    # on a left arc of radius R driven along the lane centre at yaw rate v / R and road heading,
+    # the course follows the road: the predicted offset stays at the present one
+    radius = 40.0
+    line = Centerline.from_segments([Straight(50.0), Arc(radius, 2.0), Straight(50.0)])
+    d = SyntheticDriver(DriverParams(), lane_offset=0.0, centerline=line, vehicle_half_width=1.0,
+                        road_half_width=4.0, rng=np.random.default_rng(0))
+    s0 = 70.0
+    obs = _obs(0.0, s0, lateral_offset=0.3, heading=(s0 - 50.0) / radius, yaw_rate=10.0 / radius)
+    assert d._predicted_offset_at(obs, s0 + 12.0) == pytest.approx(0.3, abs=1e-9)
+    # heading 0.05 rad to the left of the road, no relative turning: d tan(0.05) further left
+    obs = _obs(0.0, s0, lateral_offset=0.3, heading=(s0 - 50.0) / radius + 0.05, yaw_rate=10.0 / radius)
+    assert d._predicted_offset_at(obs, s0 + 12.0) == pytest.approx(0.3 + 12.0 * math.tan(0.05), abs=1e-9)

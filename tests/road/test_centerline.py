@@ -206,3 +206,44 @@ def test_turn_across_the_start_of_a_loop_counts_once():
     found = turns(loop)
     assert count_turns(loop) == (4, 0)
     assert sorted(t.angle for t in found) == pytest.approx([q] * 4)
+
+
+@pytest.mark.parametrize("make", [
+    lambda: Centerline.from_segments([Straight(20), Arc(30.0, 1.2), Straight(5), Arc(12.0, -2.0), Straight(10)]),
+    lambda: Centerline.from_segments([Straight(100), Arc(50, math.pi), Straight(100), Arc(50, math.pi)], closed=True),
+    lambda: Centerline.from_points(50 * np.cos(np.linspace(0, 5, 30)), 35 * np.sin(np.linspace(0, 5, 30))),
+])
+def test_scalar_queries_give_the_very_numbers_of_the_array_queries(make):
+    # the per-tick fast paths (bisect, floats, one compiled point) against the array paths, bit for
+    # bit, inside, on every vertex, at the ends, beyond them and (closed) across the seam
+    line = make()
+    rng = np.random.default_rng(7)
+    s = np.concatenate([rng.uniform(-30.0, line.length + 30.0, 3000), line.station,
+                        [0.0, -0.0, line.length, -1e-12, line.length + 1e-12, 2.5 * line.length]])
+    n = rng.uniform(-6.0, 6.0, s.size)
+    heading, curvature = line.heading(s), line.curvature(s)
+    x, y = line.to_cartesian(s, n)
+    for k, (sk, nk) in enumerate(zip(s.tolist(), n.tolist())):
+        assert line.heading_at(sk) == heading[k], sk
+        assert line.curvature_at(sk) == curvature[k], sk
+        assert line.to_cartesian_point(sk, nk) == (x[k], y[k]), sk
+    assert isinstance(line.heading_at(1.0), float) and isinstance(line.to_cartesian_point(1.0, 0.0)[0], float)
+
+
+def test_a_point_off_an_arc_lies_on_the_concentric_circle():
+    # closed form: offset n to the left of a left arc of radius R lies at R - n from its centre
+    radius = 30.0
+    line = Centerline.from_segments([Arc(radius, 1.0)])
+    for s, n in ((3.0, 2.0), (17.5, -4.0), (29.0, 0.5)):
+        x, y = line.to_cartesian_point(s, n)
+        assert math.hypot(x, y - radius) == pytest.approx(radius - n, abs=1e-8)
+        assert line.heading_at(s) == pytest.approx(s / radius, abs=1e-12)
+        assert line.curvature_at(s) == pytest.approx(1.0 / radius, rel=1e-12)
+
+
+@pytest.mark.parametrize("query", ["heading_at", "curvature_at"])
+def test_scalar_queries_refuse_a_station_that_is_not_finite(query):
+    with pytest.raises(InputError, match="station must be finite"):
+        getattr(_straight(), query)(float("nan"))
+    with pytest.raises(InputError, match="lateral_offset must be finite"):
+        _straight().to_cartesian_point(1.0, float("inf"))

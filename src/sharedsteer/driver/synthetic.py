@@ -143,6 +143,16 @@ def draw_participant(rng: np.random.Generator, base: DriverParams = DriverParams
     )
 
 
+def arc_offset(lateral_offset: float, relative_heading: float, relative_curvature: float, distance: float) -> float:
+    """Lateral offset (m) after ``distance`` (m) along a course extrapolated as an arc.
+
+    ``n(d) = n_0 + d tan(psi) + kappa d^2 / 2``: from offset ``n_0`` (m), heading ``psi`` (rad) and
+    curvature ``kappa`` (1/m) relative to the road (small-angle arc; the driver's prediction of
+    where its present course takes it, no equation of the specification).
+    """
+    return lateral_offset + distance * math.tan(relative_heading) + 0.5 * relative_curvature * distance * distance
+
+
 @dataclass(frozen=True)
 class SeenObstacle:
     """An obstacle as the driver sees it: identity, position in road coordinates, size."""
@@ -278,6 +288,7 @@ class SyntheticDriver:
         self.steering_response = tuple(float(v) for v in steering_response)
         self.rng = rng
         self.period = period
+        self._course_memo = None  # (observation, its course): see _course
         self.state = state if state is not None else DriverState(trust=params.trust_initial,
                                                                   expectancy=params.instructed_expectancy)
         # a new trial: the hands are on the wheel, nothing is pending, the two-point law restarts
@@ -306,14 +317,25 @@ class SyntheticDriver:
         """Seconds until the vehicle reaches the obstacle's station at its present speed."""
         return (o.station - obs.station) / max(obs.speed, 0.1)
 
+    def _course(self, obs: DriverObservation) -> tuple[float, float]:
+        """The vehicle's course relative to the road at ``obs``: heading (rad, wrapped) and
+        curvature (1/m, yaw rate over speed less the road's curvature), looked up once per
+        observation (every prediction of one step shares them)."""
+        memo = self._course_memo
+        if memo is not None and memo[0] is obs:
+            return memo[1]
+        cl = self.centerline
+        course = (wrap_angle(obs.heading - cl.heading_at(obs.station)),
+                  obs.yaw_rate / max(obs.speed, 0.1) - cl.curvature_at(obs.station))
+        self._course_memo = (obs, course)
+        return course
+
     def _predicted_offset_at(self, obs: DriverObservation, station: float) -> float:
         """Where the driver expects to be laterally when it reaches ``station`` if nothing changes:
         its course relative to the road extrapolated as an arc, from the heading and the turning
-        it sees (yaw rate against the road's curvature)."""
-        d = station - obs.station
-        rel_heading = wrap_angle(obs.heading - float(self.centerline.heading(obs.station)))
-        rel_curvature = obs.yaw_rate / max(obs.speed, 0.1) - float(self.centerline.curvature(obs.station))
-        return obs.lateral_offset + d * math.tan(rel_heading) + 0.5 * rel_curvature * d * d
+        it sees (yaw rate against the road's curvature); :func:`arc_offset`."""
+        rel_heading, rel_curvature = self._course(obs)
+        return arc_offset(obs.lateral_offset, rel_heading, rel_curvature, station - obs.station)
 
     def _choose_side(self, obs: DriverObservation, o: SeenObstacle) -> float:
         """+1 to pass on the left, -1 on the right: the side with road room, else the side the
@@ -546,11 +568,11 @@ class SyntheticDriver:
         # steering intention: two-point law on the intended path
         tp = p.two_point
         far = max(tp.far_distance_min, tp.far_time * obs.speed)
-        stations = np.array([obs.station + tp.near_distance, obs.station + far])
-        offsets = [self._intended_offset(float(st)) for st in stations]
-        px, py = self.centerline.to_cartesian(stations, np.array(offsets))
-        near = visual_angle(float(px[0]), float(py[0]), obs.x, obs.y, obs.heading)
-        farang = visual_angle(float(px[1]), float(py[1]), obs.x, obs.y, obs.heading)
+        near_station, far_station = obs.station + tp.near_distance, obs.station + far
+        near_x, near_y = self.centerline.to_cartesian_point(near_station, self._intended_offset(near_station))
+        far_x, far_y = self.centerline.to_cartesian_point(far_station, self._intended_offset(far_station))
+        near = visual_angle(near_x, near_y, obs.x, obs.y, obs.heading)
+        farang = visual_angle(far_x, far_y, obs.x, obs.y, obs.heading)
         intended, _ = two_point_step(s.two_point, near, farang, dt, tp)
 
         # conflict, graded: the driver compares the course the wheel is taking (an arc from

@@ -32,6 +32,7 @@ interval divided by its length (the mean curvature of the interval).
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from typing import Iterable, NamedTuple, Sequence
@@ -357,6 +358,39 @@ def _evaluate_batch(station, px, py, tx, ty, closed, s_arr):
     return out
 
 
+@numba.njit(cache=True)
+def _cartesian_point(station, px, py, tx, ty, closed, s, n):
+    """Global ``(x, y)`` (m) of Frenet ``(s, n)``: the curve point plus ``n`` along the unit left normal.
+
+    ``x = x_c(s) - n t_y(s)``, ``y = y_c(s) + n t_x(s)`` with ``(t_x, t_y)`` the unit tangent of the
+    Hermite curve (the one home of this equation: :meth:`Centerline.to_cartesian` and
+    :meth:`Centerline.to_cartesian_point` both call it).
+    """
+    x, y, dx, dy, _, _, _ = _evaluate(station, px, py, tx, ty, closed, s)
+    speed = math.sqrt(dx * dx + dy * dy)
+    return x - n * (dy / speed), y + n * (dx / speed)
+
+
+@numba.njit(cache=True)
+def _cartesian_batch(station, px, py, tx, ty, closed, s_arr, n_arr):
+    k = s_arr.shape[0]
+    x_out = np.empty(k)
+    y_out = np.empty(k)
+    for q in range(k):
+        x_out[q], y_out[q] = _cartesian_point(station, px, py, tx, ty, closed, s_arr[q], n_arr[q])
+    return x_out, y_out
+
+
+def _interval_heading(vertex_heading, curvature, vertex_station, station):
+    """Heading (rad) at ``station`` in the vertex interval that starts at ``vertex_station`` with
+    ``vertex_heading`` and has ``curvature`` (1/m): ``h_j + k_j (s - s_j)``, linear in station.
+
+    Floats or arrays alike (the one home of this rule for :meth:`Centerline.heading` and
+    :meth:`Centerline.heading_at`).
+    """
+    return vertex_heading + curvature * (station - vertex_station)
+
+
 def _readonly(a) -> np.ndarray:
     a = np.ascontiguousarray(a, dtype=float)
     a.flags.writeable = False
@@ -412,7 +446,7 @@ class Centerline:
     """
 
     __slots__ = ("station", "x", "y", "vertex_heading", "interval_curvature", "closed", "segments",
-                 "spacing", "_tangent_x", "_tangent_y", "_tree")
+                 "spacing", "_tangent_x", "_tangent_y", "_tree", "_lists")
 
     def __init__(self, station, x, y, vertex_heading, interval_curvature, *, closed: bool = False,
                  segments: tuple | None = None, spacing: float = DEFAULT_SPACING):
@@ -472,6 +506,10 @@ class Centerline:
         setattr_(self, "spacing", float(spacing))
         m = n - 1 if closed else n
         setattr_(self, "_tree", cKDTree(np.column_stack([self.x[:m], self.y[:m]])))
+        # the same numbers as Python floats, for the scalar queries of 100 Hz agents (bisect and
+        # float arithmetic instead of numpy calls on one element; identical results)
+        setattr_(self, "_lists", (self.station.tolist(), self.vertex_heading.tolist(),
+                                  self.interval_curvature.tolist()))
 
     def __setattr__(self, name, value):
         raise AttributeError(f"Centerline is immutable; cannot set {name!r}")
@@ -710,7 +748,7 @@ class Centerline:
         if self.closed:
             flat = flat - self.length * np.floor(flat / self.length)
         idx = self._interval_index(flat)
-        heading = self.vertex_heading[idx] + self.interval_curvature[idx] * (flat - self.station[idx])
+        heading = _interval_heading(self.vertex_heading[idx], self.interval_curvature[idx], self.station[idx], flat)
         if not self.closed:  # straight continuation beyond the ends
             heading = np.where(flat < 0, self.vertex_heading[0], heading)
             heading = np.where(flat > self.length, self.vertex_heading[-1], heading)
@@ -744,6 +782,73 @@ class Centerline:
             flat = flat - self.length * np.floor(flat / self.length)
         return np.clip(np.searchsorted(self.station, flat, side="right") - 1, 0, self.station.size - 2)
 
+    def _interval_index_at(self, s: float) -> int:
+        """:meth:`_interval_index` of one float station (bisect on the station list)."""
+        stations = self._lists[0]
+        if self.closed:
+            length = stations[-1]
+            s = s - length * math.floor(s / length)
+        return min(max(bisect.bisect_right(stations, s) - 1, 0), len(stations) - 2)
+
+    def heading_at(self, station: float) -> float:
+        """:meth:`heading` of one station, as a float: the fast path for per-tick queries.
+
+        The same numbers as :meth:`heading` (the same operations on the same floats, without
+        numpy's per-call overhead).
+
+        Parameters
+        ----------
+        station : float
+            Station (m); a closed centerline wraps it.
+
+        Returns
+        -------
+        float
+            Heading (rad).
+
+        Raises
+        ------
+        InputError
+            If the station is not finite.
+        """
+        s = float(station)
+        require_finite("station", s)
+        stations, headings, curvatures = self._lists
+        length = stations[-1]
+        if self.closed:
+            s = s - length * math.floor(s / length)
+        elif s < 0:  # straight continuation beyond the ends
+            return headings[0]
+        elif s > length:
+            return headings[-1]
+        j = self._interval_index_at(s)
+        return _interval_heading(headings[j], curvatures[j], stations[j], s)
+
+    def curvature_at(self, station: float) -> float:
+        """:meth:`curvature` of one station, as a float: the fast path for per-tick queries.
+
+        Parameters
+        ----------
+        station : float
+            Station (m); a closed centerline wraps it.
+
+        Returns
+        -------
+        float
+            Curvature (1/m); zero beyond the ends of an open centerline.
+
+        Raises
+        ------
+        InputError
+            If the station is not finite.
+        """
+        s = float(station)
+        require_finite("station", s)
+        stations = self._lists[0]
+        if not self.closed and (s < 0 or s > stations[-1]):
+            return 0.0
+        return self._lists[2][self._interval_index_at(s)]
+
     # --- Frenet conversion ----------------------------------------------------------------------
 
     def to_cartesian(self, station, lateral_offset):
@@ -763,11 +868,33 @@ class Centerline:
         """
         s, n = np.broadcast_arrays(np.asarray(station, dtype=float), np.asarray(lateral_offset, dtype=float))
         require_finite("lateral_offset", n)
-        shape, out = self._eval(s)
-        nf = n.ravel()
-        x = out[:, 0] - nf * out[:, 3]
-        y = out[:, 1] + nf * out[:, 2]
-        return x.reshape(shape), y.reshape(shape)
+        require_finite("station", s)
+        x, y = _cartesian_batch(self.station, self.x, self.y, self._tangent_x, self._tangent_y, self.closed,
+                                np.ascontiguousarray(s.ravel()), np.ascontiguousarray(n.ravel()))
+        return x.reshape(s.shape), y.reshape(s.shape)
+
+    def to_cartesian_point(self, station: float, lateral_offset: float) -> tuple[float, float]:
+        """:meth:`to_cartesian` of one point, as floats: the fast path for per-tick queries.
+
+        Parameters
+        ----------
+        station, lateral_offset : float
+            Frenet coordinates (m, offset positive to the left).
+
+        Returns
+        -------
+        x, y : float
+            Global position (m).
+
+        Raises
+        ------
+        InputError
+            If a coordinate is not finite.
+        """
+        s, n = float(station), float(lateral_offset)
+        require_finite("lateral_offset", n)
+        require_finite("station", s)
+        return _cartesian_point(self.station, self.x, self.y, self._tangent_x, self._tangent_y, self.closed, s, n)
 
     def to_frenet(self, x, y):
         """Frenet ``(station, lateral_offset)`` (m) of global points ``(x, y)`` (m), vectorised.
