@@ -124,9 +124,10 @@ class TwoPointDriver(Component):
         p = self.params
         s = u["station"]
         far = max(p.far_distance_min, p.far_time * u["speed"])
-        px, py = self.centerline.to_cartesian(np.array([s + p.near_distance, s + far]), self.lane_offset)
-        near_angle = visual_angle(float(px[0]), float(py[0]), u["x"], u["y"], u["heading"])
-        far_angle = visual_angle(float(px[1]), float(py[1]), u["x"], u["y"], u["heading"])
+        near_x, near_y = self.centerline.to_cartesian_point(s + p.near_distance, self.lane_offset)
+        far_x, far_y = self.centerline.to_cartesian_point(s + far, self.lane_offset)
+        near_angle = visual_angle(near_x, near_y, u["x"], u["y"], u["heading"])
+        far_angle = visual_angle(far_x, far_y, u["x"], u["y"], u["heading"])
         sp, rate = two_point_step(self.state, near_angle, far_angle, self.period, p)
         return {"driver_setpoint": sp, "driver_setpoint_rate": rate, "arm_stiffness": self.arm[0],
                 "arm_damping": self.arm[1]}
