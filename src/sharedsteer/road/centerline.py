@@ -844,10 +844,10 @@ class Centerline:
         """
         s = float(station)
         require_finite("station", s)
-        stations = self._lists[0]
+        stations, _, curvatures = self._lists
         if not self.closed and (s < 0 or s > stations[-1]):
             return 0.0
-        return self._lists[2][self._interval_index_at(s)]
+        return curvatures[self._interval_index_at(s)]
 
     # --- Frenet conversion ----------------------------------------------------------------------
 
