@@ -1,10 +1,13 @@
 """Speed of virtual runs and studies (DESIGN.md targets), printed as JSON.
 
-* one 90 s Chapter 2 run with the NMPC (scheme ``automatic``) and one with the synthetic driver
-  (``hsc``): wall time, excluding the one-off build and numba/CasADi compilation of a first run,
-  median of ``--repeats`` runs scaled to 90 s simulated; target <= 1.5 s (for the NMPC alone);
+* one 90 s Chapter 2 run with the NMPC alone (scheme ``automatic``), one with the NMPC and the
+  synthetic driver (Haptic Shared Control, ``hsc``) and one with the driver alone (``manual``):
+  wall time, excluding the one-off build and numba/CasADi compilation of a first run, median of
+  ``--repeats`` runs scaled to 90 s simulated; targets (``TARGET_WALL_S_PER_90_S``): ``hsc``
+  <= 0.5 s (DESIGN.md, Performance targets; issue 15), ``automatic`` <= 1.5 s (the earlier
+  target for the NMPC alone, docs/simulation.md), none for ``manual``;
 * optionally (``--full``) the whole Chapter 2 (11 participants) and Chapter 3 (64) replications
-  on all cores: target <= 5 min each.
+  on all cores: target <= 60 s each (DESIGN.md; issue 15).
 
 Usage: .venv/bin/python benchmarks/virtual_study.py [--full] [--workers N] [--repeats 5]
 """
@@ -17,6 +20,10 @@ import os
 import statistics
 import tempfile
 import time
+
+# wall-time targets (s) per 90 s simulated, per scheme (None: no target), and per replication
+TARGET_WALL_S_PER_90_S = {"hsc": 0.5, "automatic": 1.5, "manual": None}
+TARGET_STUDY_WALL_S = 60.0
 
 
 def one_run(scheme: str, seed: int = 3, repeats: int = 5) -> dict:
@@ -42,7 +49,7 @@ def one_run(scheme: str, seed: int = 3, repeats: int = 5) -> dict:
     return {"scheme": scheme, "seed": seed, "simulated_s": res.time, "repeats": repeats, "wall_s_min": min(walls),
             "wall_s_median": median, "wall_s_max": max(walls), "wall_s_per_90_s": median * 90.0 / res.time,
             "cpu_s_median": statistics.median(cpus), "real_time_factor": res.time / median,
-            "target_wall_s_for_90_s": 1.5}
+            "target_wall_s_for_90_s": TARGET_WALL_S_PER_90_S.get(scheme)}
 
 
 def study(name: str, workers: int | None) -> dict:
@@ -52,7 +59,7 @@ def study(name: str, workers: int | None) -> dict:
         t = time.perf_counter()
         r = run_study(name, d, workers=workers, progress=False)
         wall = time.perf_counter() - t
-    return {"study": name, "trials": r.planned, "failed": len(r.failed), "wall_s": wall, "target_wall_s": 300.0}
+    return {"study": name, "trials": r.planned, "failed": len(r.failed), "wall_s": wall, "target_wall_s": TARGET_STUDY_WALL_S}
 
 
 def main() -> None:
