@@ -146,9 +146,29 @@ def draw_participant(rng: np.random.Generator, base: DriverParams = DriverParams
 def arc_offset(lateral_offset: float, relative_heading: float, relative_curvature: float, distance: float) -> float:
     """Lateral offset (m) after ``distance`` (m) along a course extrapolated as an arc.
 
-    ``n(d) = n_0 + d tan(psi) + kappa d^2 / 2``: from offset ``n_0`` (m), heading ``psi`` (rad) and
-    curvature ``kappa`` (1/m) relative to the road (small-angle arc; the driver's prediction of
-    where its present course takes it, no equation of the specification).
+    ``n(d) = n_0 + d tan(psi) + kappa d^2 / 2`` (small-angle arc; the driver's prediction of where
+    its present course takes it, a modelling choice: no equation of the specification).
+
+    Parameters
+    ----------
+    lateral_offset : float
+        Present offset from the centerline ``n_0`` (m, left positive).
+    relative_heading : float
+        Heading of the course relative to the road ``psi`` (rad, left positive).
+    relative_curvature : float
+        Curvature of the course relative to the road's ``kappa`` (1/m, left positive).
+    distance : float
+        Distance ahead along the road ``d`` (m).
+
+    Returns
+    -------
+    float
+        Predicted offset (m).
+
+    Examples
+    --------
+    >>> arc_offset(0.5, 0.0, 0.02, 10.0)   # turning left at 1/50 m: 1 m further left 10 m ahead
+    1.5
     """
     return lateral_offset + distance * math.tan(relative_heading) + 0.5 * relative_curvature * distance * distance
 
