@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 import inspect
 import re
+import subprocess
+import sys
 
 import pytest
 
@@ -250,3 +252,13 @@ def test_the_docs_call_only_the_new_spellings():
                 bad.append(f"{page.name}: sharedsteer {noun} {verb}")
     assert bad == []
     assert seen > 40
+
+
+def test_building_the_parser_loads_no_numba():
+    # `sharedsteer --help` builds the whole tree; the --scheme choices come from schemes.ids, not from
+    # the registry, whose torque laws import numba (about 0.4 s, docs/architecture.md)
+    code = ("import sys; from sharedsteer.cli.main import build_parser; p = build_parser(); "
+            "import sharedsteer.schemes as s; "
+            "print('numba' in sys.modules, 'sharedsteer.schemes.registry' in sys.modules, len(s.SCHEME_IDS))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "False", "9"]

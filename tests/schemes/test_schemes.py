@@ -4,7 +4,9 @@ import pytest
 
 from sharedsteer.automation.torque import table_2_1_gains, table_3_1_gains
 from sharedsteer.scenarios.components import SchemeComponent
+import sharedsteer.schemes as schemes
 from sharedsteer.schemes import SCHEME_IDS, SchemeEvent, TransitionError, make_scheme
+from sharedsteer.schemes import ids, registry
 
 B, REQ, DONE = SchemeEvent.BUTTON, SchemeEvent.AUTOMATION_REQUEST, SchemeEvent.AUTOMATION_DONE
 
@@ -114,3 +116,12 @@ def test_a_new_evasion_may_start_from_the_take_over_request():
     assert s.take_over_request
     s.handle(REQ)
     assert s.state == "evasion" and s.coupling.decoupled and not s.take_over_request
+
+
+def test_the_package_gives_the_registry_s_make_scheme_and_one_list_of_ids():
+    # make_scheme is loaded on first use (schemes/__init__.py, PEP 562); the ids are defined once
+    assert schemes.make_scheme is registry.make_scheme
+    assert registry.SCHEME_IDS is ids.SCHEME_IDS is schemes.SCHEME_IDS
+    assert set(ids.LABELS) == set(SCHEME_IDS) and ids.CHAPTER2 + ids.CHAPTER3 == SCHEME_IDS
+    with pytest.raises(AttributeError, match="no attribute 'make_schemes'"):
+        schemes.make_schemes

@@ -4,6 +4,7 @@ wheel (spec 2.2.2, 3.2.2). Registered by :mod:`sharedsteer.cli.scenario` through
 from __future__ import annotations
 
 from sharedsteer.cli._common import ipv4_host, port, positive_float, positive_int, print_json, seed
+from sharedsteer.schemes.ids import SCHEME_IDS
 
 # lazy imports: a command imports what it runs when it runs, so that `sharedsteer --help` starts in
 # 0.4 s instead of the 11 s of importing every command's code (docs/architecture.md)
@@ -78,8 +79,6 @@ def _drive(args) -> int:
 def add_drive(commands) -> None:
     """Add ``drive`` (one real-time run with a person at a wheel) to the verbs ``commands``."""
     from sharedsteer.cli._wheel_options import add_wheel_options
-    from sharedsteer.schemes import SCHEME_IDS
-
     p = commands.add_parser(
         "drive", help="drive in real time with a device wheel (UDP rig, evdev, keyboard)",
         description="One wall-clock run: physics and the wheel at 1 kHz, the scheme and automation as in a "

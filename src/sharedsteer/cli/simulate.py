@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from sharedsteer.cli._common import existing_file, positive_float, positive_int, print_json, seed
+from sharedsteer.schemes.ids import SCHEME_IDS
 
 # lazy imports: a command imports what it runs when it runs, so that `sharedsteer --help` starts in
 # 0.4 s instead of the 11 s of importing every command's code (docs/architecture.md)
@@ -101,8 +102,6 @@ def add_run(commands) -> None:
         "run", help="run one scenario with a synthetic driver and write its Parquet log",
         description="Run one scenario with a scheme and write the run log (Parquet, 100 Hz, SI units).")
     p.add_argument("--scenario", default="ch2", help="ch2, ch3, or a scenario TOML file (docs/scenarios.md)")
-    from sharedsteer.schemes.registry import SCHEME_IDS
-
     p.add_argument("--scheme", default="manual", choices=SCHEME_IDS, help="control-sharing scheme")
     p.add_argument("--driver", default="synthetic", choices=("synthetic", "two_point", "none"),
                    help="who is at the wheel: the synthetic driver model, the plain two-point path "

@@ -57,7 +57,7 @@ from sharedsteer.hil.priority import drop_realtime_priority
 from sharedsteer.hil.rig import is_loopback
 from sharedsteer.hil.survey import check_survey
 from sharedsteer.scenarios.run import road_of
-from sharedsteer.schemes.registry import CHAPTER2, LABELS
+from sharedsteer.schemes.ids import CHAPTER2, LABELS
 from sharedsteer.sim.component import Component
 
 STATIC = Path(__file__).with_name("static")

@@ -8,6 +8,20 @@ the automation's own requests) and to measured signals.
 """
 
 from sharedsteer.schemes.base import Coupling, Scheme, SchemeEvent, TransitionError
-from sharedsteer.schemes.registry import SCHEME_IDS, make_scheme
+from sharedsteer.schemes.ids import SCHEME_IDS
 
 __all__ = ["Coupling", "Scheme", "SchemeEvent", "TransitionError", "SCHEME_IDS", "make_scheme"]
+
+
+def __getattr__(name: str):
+    """``make_scheme``, loaded on first use (PEP 562); any other missing name raises AttributeError.
+
+    The registry needs the torque laws and through them numba (about 0.4 s): importing the
+    package for its identifiers (the command line's ``--scheme`` choices) does not load it.
+    """
+    if name == "make_scheme":
+        # lazy: the registry imports automation.torque and numba; SCHEME_IDS and base need neither
+        from sharedsteer.schemes.registry import make_scheme
+
+        return make_scheme
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -13,19 +13,11 @@ import math
 from sharedsteer.automation.torque import table_2_1_gains, table_3_1_gains
 from sharedsteer.errors import InputError, require_in
 from sharedsteer.schemes.base import Coupling, Scheme, SchemeEvent
+from sharedsteer.schemes.ids import CHAPTER2, CHAPTER3, LABELS, SCHEME_IDS
+
+__all__ = ["make_scheme", "SCHEME_IDS", "CHAPTER2", "CHAPTER3", "LABELS"]
 
 B, REQ, DONE = SchemeEvent.BUTTON, SchemeEvent.AUTOMATION_REQUEST, SchemeEvent.AUTOMATION_DONE
-
-CHAPTER2 = ("manual", "automatic", "active_safety", "autopilot", "hsc", "adaptive_hsc")
-CHAPTER3 = ("coupled_low", "coupled_high", "decoupled")
-SCHEME_IDS = CHAPTER2 + CHAPTER3
-"""Identifiers: ``manual`` serves as Manual Control (Ch. 2) and Manual Driving (Ch. 3)."""
-
-LABELS = {"manual": "Manual Control", "automatic": "Automatic Control", "active_safety": "Active Safety",
-          "autopilot": "Autopilot", "hsc": "Haptic Shared Control",
-          "adaptive_hsc": "Adaptive Haptic Shared Control", "coupled_low": "Coupled Low",
-          "coupled_high": "Coupled High", "decoupled": "Decoupled with Feedback"}
-
 
 def _pi(condition: str, automation_stiffness: float | None, **kw) -> Coupling:
     g = table_2_1_gains(condition)

@@ -36,7 +36,7 @@ from sharedsteer.scenarios.obstacle_kinds import obstacle_kind
 
 BUILTIN_STUDIES = {"ch2": "ch2.toml", "ch3": "ch3.toml"}
 
-from sharedsteer.schemes.registry import SCHEME_IDS as SCHEMES  # noqa: E402  (one list of schemes)
+from sharedsteer.schemes.ids import SCHEME_IDS as SCHEMES  # noqa: E402  (one list of schemes)
 
 SCHEMES_WITHOUT_AUTOMATION = ("manual",)
 SCHEMES_WITHOUT_HUMAN = ("automatic",)

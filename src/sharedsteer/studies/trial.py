@@ -27,7 +27,7 @@ from sharedsteer.scenarios.result import RunResult
 from sharedsteer.scenarios.run import Run, build_run
 from sharedsteer.scenarios.scenario import ObstacleSchedule, ObstacleSpec, Scenario, load_scenario
 from sharedsteer.scenarios.world import hit_boundaries
-from sharedsteer.schemes.registry import CHAPTER3
+from sharedsteer.schemes.ids import CHAPTER3
 from sharedsteer.sim.log import read_log
 
 _PLANNERS: dict = {}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from sharedsteer.schemes.registry import LABELS
+from sharedsteer.schemes.ids import LABELS
 
 __all__ = ["FAULT_LABELS", "BEHAVIOR_LABELS", "scheme_label", "level_label", "format_p", "format_number",
            "format_effect", "format_statistic"]
