@@ -66,7 +66,10 @@ class PIGains:
 
     The gains are stall-torque equivalents on the steering-wheel angle:
     ``k [N m/rad] = k [V per rad of road-wheel angle] x 13.2 N m/V / N`` with the rig's torque
-    per command volt and the Chapter 2 steering ratio ``N = 15`` (module docstring).
+    per command volt and the Chapter 2 steering ratio ``N = 15`` (module docstring). 
+    ``proportional_gain`` and ``integral_gain`` are eq. 2.3's ``k_p`` and ``k_i``; a scheme passes
+    them to the plant as ``Coupling.automation_stiffness`` and ``automation_integral_gain``
+    (``schemes.registry``).
 
     Examples
     --------
@@ -131,13 +134,15 @@ def table_2_1_gains(condition: str, steering_ratio: float = CHAPTER2_STEERING_RA
     """
     require_in("condition", condition, TABLE_2_1_VOLTS)
     require_positive("steering_ratio", steering_ratio, "-")
-    kp, ki = TABLE_2_1_VOLTS[condition]
-    return _pi_from_volts(kp, ki, steering_ratio)
+    # Table 2.1's printed k_p, k_i in V/rad and V/(rad s) of road-wheel angle: not yet the N m/rad
+    # of automation_stiffness on the wheel, which _pi_from_volts converts them to
+    kp_v, ki_v = TABLE_2_1_VOLTS[condition]
+    return _pi_from_volts(kp_v, ki_v, steering_ratio)
 
 
 @model_function
-def pi_law_step(setpoint, steering_angle, integral, equal_count, dt, kp, ki, tolerance,
-                equal_samples, max_torque):
+def pi_law_step(setpoint, steering_angle, integral, equal_count, dt, automation_stiffness, automation_integral_gain,
+                tolerance, equal_samples, max_torque):
     """One sample of the PI torque law eq. 2.3 with the reset rule at ``t_eq``.
 
     ``tau_A = k_p e + k_i * integral_{t_eq}^{t} e dT``, ``e = theta_A - theta``.
@@ -146,8 +151,9 @@ def pi_law_step(setpoint, steering_angle, integral, equal_count, dt, kp, ki, tol
     ``equal_samples`` samples were all equal; the integral restarts from zero there, so it is
     exactly zero on every sample at which the five-sample condition holds and accumulates
     ``e dt`` (rectangle rule, the error of this sample) on every other sample, except while the
-    output is at ``max_torque`` and the error drives it further (anti-windup by clamping). With ``k_i = 0``
-    (the automation not acting) the integral is held at zero, so it starts at an engagement.
+    output is at ``max_torque`` and the error drives it further (anti-windup by clamping). With
+    ``automation_integral_gain = 0`` (the automation not acting) the integral is held at zero, so
+    it starts at an engagement.
 
     Parameters
     ----------
@@ -159,8 +165,11 @@ def pi_law_step(setpoint, steering_angle, integral, equal_count, dt, kp, ki, tol
         Consecutive equal samples before this one.
     dt
         Sample period (s).
-    kp, ki
-        Gains (N m/rad, N m/(rad s)).
+    automation_stiffness
+        ``k_p`` of eq. 2.3 on the wheel angle (N m/rad); with ``automation_integral_gain = 0`` the
+        automation stiffness K_A of eq. 3.1.
+    automation_integral_gain
+        ``k_i`` of eq. 2.3 on the wheel angle (N m/(rad s)).
     tolerance
         Equality tolerance (rad).
     equal_samples
@@ -186,15 +195,15 @@ def pi_law_step(setpoint, steering_angle, integral, equal_count, dt, kp, ki, tol
     candidate = integral + error * dt
     # anti-windup (clamping, module docstring): hold the integral while the output would be at
     # the motor limit and the error pushes it further
-    unsaturated = kp * error + ki * candidate
+    unsaturated = automation_stiffness * error + automation_integral_gain * candidate
     winding_up = if_else(fabs(unsaturated) > max_torque, if_else(error * unsaturated > 0.0, 1.0, 0.0), 0.0)
     candidate = if_else(winding_up > 0.5, integral, candidate)
     new_integral = if_else(count >= equal_samples, 0.0, candidate)
     # no integral gain, no integral: while the automation is off (k_i = 0) the error between
     # its background setpoint and the driver's wheel must not pile up, or the first sample
     # after an engagement would carry seconds of it (the integral starts at the engagement)
-    new_integral = if_else(ki <= 0.0, 0.0, new_integral)
-    torque = saturate_motor_torque(kp * error + ki * new_integral, max_torque)
+    new_integral = if_else(automation_integral_gain <= 0.0, 0.0, new_integral)
+    torque = saturate_motor_torque(automation_stiffness * error + automation_integral_gain * new_integral, max_torque)
     return torque, new_integral, count
 
 

@@ -25,7 +25,8 @@ _saturate = saturate_motor_torque.numeric
 
 
 @numba.njit(cache=False)
-def device_step(state, theta_a, kp, ki, tolerance, equal_samples, road_feedback, centering_stiffness, limit, dt):
+def device_step(state, theta_a, automation_stiffness, automation_integral_gain, tolerance, equal_samples, road_feedback,
+                centering_stiffness, limit, dt):
     """The motor torque for the measured angle ``state[ANGLE]`` at 1 kHz (PI eq. 2.3 + centering eq. 3.3).
 
     The automation's law is the virtual plant's (:func:`~sharedsteer.sim.plant.automation_torque_step`,
@@ -34,7 +35,8 @@ def device_step(state, theta_a, kp, ki, tolerance, equal_samples, road_feedback,
     ``(motor_torque, road_torque)`` (N m): the saturated sum commanded to the motor and its
     centering + road feedback part.
     """
-    tau_a = automation_torque_step(state, theta_a, dt, kp, ki, tolerance, equal_samples, limit)
+    tau_a = automation_torque_step(state, theta_a, dt, automation_stiffness, automation_integral_gain, tolerance,
+                                   equal_samples, limit)
     tau_c = _centering(centering_stiffness, state[ANGLE]) + road_feedback
     return _saturate(tau_a + tau_c, limit), tau_c
 

@@ -765,13 +765,14 @@ def _steering_functions():
 
     sym = {n: ca.SX.sym(n) for n in (
         "theta", "omega", "theta_h", "dtheta_h", "theta_a", "road", "integral", "count", "tau_a", "dt", "law",
-        "k_a", "kp", "ki", "tol", "nsamp", "limit", "k_h", "b_h", "j_s", "j_h", "k_c", "b_s", "f_s", "v_f", "decoupled",
-        "ratio")}
+        "automation_stiffness", "proportional_gain", "integral_gain", "tol", "nsamp", "limit", "k_h", "b_h", "j_s",
+        "j_h", "k_c", "b_s", "f_s", "v_f", "decoupled", "ratio")}
     s = types.SimpleNamespace(**sym)
     if_else = ca.if_else
-    tau_p = automation_torque.symbolic(s.k_a, s.theta_a, s.theta)
-    tau_pi, integral_pi, count_pi = pi_law_step.symbolic(s.theta_a, s.theta, s.integral, s.count, s.dt, s.kp, s.ki,
-                                                         s.tol, s.nsamp, s.limit)
+    tau_p = automation_torque.symbolic(s.automation_stiffness, s.theta_a, s.theta)
+    tau_pi, integral_pi, count_pi = pi_law_step.symbolic(s.theta_a, s.theta, s.integral, s.count, s.dt,
+                                                         s.proportional_gain, s.integral_gain, s.tol, s.nsamp,
+                                                         s.limit)
     use_pi = s.law > 0.5
     law = (if_else(use_pi, tau_pi, tau_p), if_else(use_pi, integral_pi, s.integral), if_else(use_pi, count_pi, s.count))
     kern = types.SimpleNamespace(centering_stiffness=s.k_c, motor_torque_limit=s.limit, wheel_inertia=s.j_s,
@@ -788,8 +789,9 @@ def _steering_functions():
         return ca.Function(name, [sym[n] for n in ins], [o for _, o in outs], list(ins), [n for n, _ in outs],
                            {"cse": True})
 
-    return (fn("st_law", ("theta_a", "theta", "integral", "count", "dt", "law", "k_a", "kp", "ki", "tol", "nsamp",
-                          "limit"), (("tau_out", law[0]), ("integral_out", law[1]), ("count_out", law[2]))),
+    return (fn("st_law", ("theta_a", "theta", "integral", "count", "dt", "law", "automation_stiffness",
+                          "proportional_gain", "integral_gain", "tol", "nsamp", "limit"),
+               (("tau_out", law[0]), ("integral_out", law[1]), ("count_out", law[2]))),
             fn("st_step", ("theta", "omega", "theta_h", "dtheta_h", "k_h", "b_h", "tau_a", "road", "j_s", "j_h",
                            "k_c", "b_s", "f_s", "v_f", "limit", "dt"), (("theta_out", new_theta), ("omega_out", new_omega))),
             fn("st_outputs", ("theta", "omega", "theta_h", "dtheta_h", "theta_a", "road", "tau_a", "k_h", "b_h",
@@ -803,8 +805,8 @@ _STEERING_WRAPPER = r"""
 #define N_OUT 6
 #define N_PAR {n_par}
 #define GUID "{guid}"
-enum {{ P_LAW, P_KA, P_KP, P_KI, P_TOL, P_NSAMP, P_KH, P_BH, P_JS, P_JH, P_KC, P_BS, P_FS, P_VF, P_LIMIT, P_RATIO, P_DEC, P_DT,
-       P_TH0, P_W0 }};
+enum {{ P_LAW, P_AUTOMATION_STIFFNESS, P_PROPORTIONAL_GAIN, P_INTEGRAL_GAIN, P_TOL, P_NSAMP, P_KH, P_BH, P_JS, P_JH,
+       P_KC, P_BS, P_FS, P_VF, P_LIMIT, P_RATIO, P_DEC, P_DT, P_TH0, P_W0 }};
 static const double st_defaults[N_PAR] = {{ {defaults} }};
 
 typedef struct {{
@@ -822,8 +824,8 @@ static void st_log(st_fmu *m, const char *msg) {{
 /* the torque law at the current state; commit = 1 keeps the PI state it updates */
 static double st_automation_torque(st_fmu *m, int commit) {{
   double tau, integral, count; const double *p = m->p;
-  st_law(m->u[2], m->theta, m->integral, m->count, p[P_DT], p[P_LAW], p[P_KA], p[P_KP], p[P_KI], p[P_TOL],
-         p[P_NSAMP], p[P_LIMIT], &tau, &integral, &count);
+  st_law(m->u[2], m->theta, m->integral, m->count, p[P_DT], p[P_LAW], p[P_AUTOMATION_STIFFNESS],
+         p[P_PROPORTIONAL_GAIN], p[P_INTEGRAL_GAIN], p[P_TOL], p[P_NSAMP], p[P_LIMIT], &tau, &integral, &count);
   if (commit) {{ m->integral = integral; m->count = count; }}
   return tau;
 }}

@@ -21,8 +21,8 @@ B, REQ, DONE = SchemeEvent.BUTTON, SchemeEvent.AUTOMATION_REQUEST, SchemeEvent.A
 
 def _pi(condition: str, automation_stiffness: float | None, **kw) -> Coupling:
     g = table_2_1_gains(condition)
-    kp = g.proportional_gain if automation_stiffness is None else automation_stiffness
-    return Coupling(automation_stiffness=kp, automation_integral_gain=g.integral_gain, automation_engaged=True, **kw)
+    stiffness = g.proportional_gain if automation_stiffness is None else automation_stiffness
+    return Coupling(automation_stiffness=stiffness, automation_integral_gain=g.integral_gain, automation_engaged=True, **kw)
 
 
 def make_scheme(name: str, *, automation_stiffness: float | None = None) -> Scheme:
@@ -86,9 +86,9 @@ def make_scheme(name: str, *, automation_stiffness: float | None = None) -> Sche
     # automation off during its manoeuvre (and Decoupled drivers could not avoid the adversarial
     # manoeuvre, 8/8 hits, which a working off-switch would have allowed). A new obstacle during
     # the take-over request starts a new evasion: the automation still holds the wheel then.
-    k_a = table_3_1_gains(name).automation_stiffness if k is None else k
-    on = Coupling(automation_stiffness=k_a, decoupled=(name == "decoupled"), automation_engaged=True, message="AUTOMATION IS ON")
-    tor = Coupling(automation_stiffness=k_a, decoupled=(name == "decoupled"), automation_engaged=True, message="TAKE OVER CONTROL")
+    stiffness = table_3_1_gains(name).automation_stiffness if k is None else k
+    on = Coupling(automation_stiffness=stiffness, decoupled=(name == "decoupled"), automation_engaged=True, message="AUTOMATION IS ON")
+    tor = Coupling(automation_stiffness=stiffness, decoupled=(name == "decoupled"), automation_engaged=True, message="TAKE OVER CONTROL")
     return Scheme(name, "driver", {"driver": Coupling(), "evasion": on, "take_over_request": tor},
                   {"driver": {REQ: "evasion"}, "evasion": {DONE: "take_over_request"},
                    "take_over_request": {B: "driver", REQ: "evasion"}},

@@ -3,7 +3,7 @@
 One compiled kernel integrates, per physics step (1 ms by default):
 
 * the automation's motor torque law (PI eq. 2.3 with its reset rule and anti-windup; with
-  ``ki = 0`` it is the proportional impedance eq. 3.1 of Chapter 3), evaluated on the setpoint
+  ``automation_integral_gain = 0`` it is the proportional impedance eq. 3.1 of Chapter 3), evaluated on the setpoint
   trajectory theta_A, its command held between the rig's 350 Hz PWM cycles (``models.rig``);
   the motor's back-EMF and friction act through the steering parameters
   (``models.steering.rig_steering_params``),
@@ -47,16 +47,19 @@ OUT_NAMES = ("x", "y", "heading", "lateral_speed", "yaw_rate", "steering_angle",
 
 
 @numba.njit(cache=False)
-def automation_torque_step(state, theta_a, dt, kp, ki, tolerance, equal_samples, motor_torque_limit):
+def automation_torque_step(state, theta_a, dt, automation_stiffness, automation_integral_gain, tolerance, equal_samples,
+                           motor_torque_limit):
     """One physics step of the automation's motor torque law at the wheel angle ``state[ANGLE]``.
 
-    The PI law eq. 2.3 with its reset rule (``ki = 0``: the proportional impedance eq. 3.1)
-    towards the setpoint ``theta_a`` (rad); the integral and the equal-sample count are carried
+    The PI law eq. 2.3 with its reset rule towards the setpoint ``theta_a`` (rad), proportional
+    gain ``automation_stiffness`` (K_A, N m/rad) and ``automation_integral_gain`` (N m/(rad s); 0:
+    the proportional impedance eq. 3.1); the integral and the equal-sample count are carried
     in ``state``. Returns the command (N m), saturated at ``motor_torque_limit``. The virtual
     plant and the real-time device plant (``hil.plant``) both step the automation with it.
     """
     command, integral, count = _pi_step(theta_a, state[ANGLE], state[INTEGRAL], state[EQUAL_COUNT], dt,
-                                        kp, ki, tolerance, equal_samples, motor_torque_limit)
+                                        automation_stiffness, automation_integral_gain, tolerance, equal_samples,
+                                        motor_torque_limit)
     state[INTEGRAL] = integral
     state[EQUAL_COUNT] = count
     return command
@@ -83,8 +86,8 @@ def road_wheels_and_vehicle_step(state, decoupled, road_wheel_command, steering_
 
 @numba.njit(cache=False)
 def plant_advance(state, n_steps, dt, speed, driver_setpoint, driver_setpoint_rate, arm_stiffness,
-                  arm_damping, automation_setpoint, automation_setpoint_rate, kp, ki, tolerance,
-                  equal_samples, decoupled, road_wheel_command, road_feedback_torque, steering_ratio,
+                  arm_damping, automation_setpoint, automation_setpoint_rate, automation_stiffness,
+                  automation_integral_gain, tolerance, equal_samples, decoupled, road_wheel_command, road_feedback_torque, steering_ratio,
                   motor_torque_limit, pwm_period, steer_kernel, vehicle_kernel, out):
     """Integrate ``n_steps`` physics steps of ``dt`` in place on ``state``; fill ``out``."""
     motor = state[HELD]
@@ -93,7 +96,8 @@ def plant_advance(state, n_steps, dt, speed, driver_setpoint, driver_setpoint_ra
         tau = k * dt
         theta_a = automation_setpoint + automation_setpoint_rate * tau
         theta_h = driver_setpoint + driver_setpoint_rate * tau
-        command = automation_torque_step(state, theta_a, dt, kp, ki, tolerance, equal_samples, motor_torque_limit)
+        command = automation_torque_step(state, theta_a, dt, automation_stiffness, automation_integral_gain, tolerance,
+                                         equal_samples, motor_torque_limit)
         # the Arduino takes a new command once per PWM cycle (350 Hz, 2.2.2) and holds it; the
         # remainder is carried so that the long-run rate is exact on the 1 kHz grid
         state[SINCE_PWM] += dt
