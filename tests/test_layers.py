@@ -7,7 +7,10 @@ Three contracts, each parametrized so that a failure names the module (or packag
 * the modules of one package import each other without a cycle. With the first rule this covers
   the whole package: a cycle through two packages needs an import that is not downwards;
 * an import inside a function is explained by a ``# lazy:`` comment on its line or the line
-  above, or by a module-level ``# lazy imports:`` comment.
+  above, or by a module-level ``# lazy imports:`` comment;
+* an import by name (``importlib.import_module``), which the parser cannot follow, is listed in
+  ``BY_NAME`` with its target and reason; one that goes against the layers must name the version
+  that removes it, and fails once the package reaches that version.
 
 Imports inside functions count like those at the top: a deferred import is still a dependency.
 """
@@ -40,6 +43,28 @@ class Import:
 # tests below: an entry must go as soon as its module passes (a strict xfail that passes fails).
 # Not an exceptions list: every entry is work in progress with its owner, and the list ends empty.
 PENDING: dict[str, str] = {}  # module -> why it is expected to fail (strict), while another change lands
+
+
+@dataclass(frozen=True)
+class ByName:
+    target: str  # the module imported, or the prefix of the names built at run time ("pkg.")
+    reason: str
+    removed_in: tuple[int, int] | None = None  # required for an import against the layers
+
+
+# Every importlib.import_module of the package. Not an exceptions list for the layers: the one
+# upward entry is a deprecated alias, and test_an_upward_import_by_name_is_a_deprecation_that_ends
+# fails from the version the CHANGELOG ("Deprecated") removes it in.
+BY_NAME: dict[str, ByName] = {
+    "sharedsteer.analysis.report": ByName(
+        "sharedsteer.studies.report",
+        "deprecated alias (PEP 562 module __getattr__) of the report that moved to studies/ in issue 17; "
+        "it imports studies/ only when an old name is used; removed in 0.3 (CHANGELOG, Deprecated)",
+        removed_in=(0, 3)),
+    "sharedsteer.cli.main": ByName("sharedsteer.cli.", "registers the command modules of its own package"),
+    "sharedsteer.studies.runner": ByName(
+        "", "resolve_trial_function imports the trial function a study file names (user code, any module)"),
+}
 
 
 def _module_params(test: str) -> list:
@@ -235,3 +260,68 @@ def test_imports_inside_functions_say_why(module):
             bad.append(f"line {i.line}: import of {i.target} inside a function")
     assert not bad, ("imports inside functions without a `# lazy:` reason (docs/architecture.md); move them to "
                      "the top of the module:\n" + "\n".join(bad))
+
+
+def _imports_by_name(module: str, path: Path) -> list[Import]:
+    """The ``import_module(...)`` calls of a module, their target resolved where the source fixes it.
+
+    A string literal or a module-level string constant is the target; an f-string gives its
+    literal prefix; anything else gives ``""`` (decided at run time).
+    """
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    constants = {t.id: n.value.value for n in tree.body if isinstance(n, ast.Assign)
+                 and isinstance(n.value, ast.Constant) and isinstance(n.value.value, str)
+                 for t in n.targets if isinstance(t, ast.Name)}
+    found = []
+    for node in ast.walk(tree):
+        if not (isinstance(node, ast.Call) and node.args):
+            continue
+        f = node.func
+        name = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", "")
+        if name not in ("import_module", "__import__"):
+            continue
+        arg = node.args[0]
+        if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
+            target = arg.value
+        elif isinstance(arg, ast.Name):
+            target = constants.get(arg.id, "")
+        elif isinstance(arg, ast.JoinedStr) and arg.values and isinstance(arg.values[0], ast.Constant):
+            target = arg.values[0].value
+        else:
+            target = ""
+        found.append(Import(module, target, node.lineno, True))
+    return found
+
+
+def _version() -> tuple[int, int]:
+    text = (PACKAGE / "__init__.py").read_text(encoding="utf-8")
+    major, minor = re.search(r'^__version__ = "(\d+)\.(\d+)', text, re.M).groups()
+    return int(major), int(minor)
+
+
+def test_every_import_by_name_is_listed_with_its_target():
+    found = {(i.importer, i.target) for m, p in modules().items() for i in _imports_by_name(m, p)}
+    assert found == {(m, b.target) for m, b in BY_NAME.items()}, (
+        "importlib.import_module calls differ from BY_NAME in tests/test_layers.py: list a new one with its "
+        "target and reason, or remove the entry of one that is gone")
+
+
+def test_an_upward_import_by_name_is_a_deprecation_that_ends():
+    # the checker sees the listed import as what it is: the shim of analysis (6) reaching studies (7)
+    upward = {m: b for m, b in BY_NAME.items() if _layer_violations([Import(m, b.target, 0, True)])}
+    assert set(upward) == {"sharedsteer.analysis.report"}
+    for module, entry in upward.items():
+        assert entry.removed_in is not None, f"{module} imports {entry.target} against the layers and never ends"
+        assert _version() < entry.removed_in, (
+            f"sharedsteer {'.'.join(map(str, _version()))}: remove {module} (deprecated, removed in "
+            f"{'.'.join(map(str, entry.removed_in))}) and its BY_NAME entry")
+
+
+def test_the_by_name_parser_reads_literals_constants_and_prefixes(tmp_path):
+    fake = tmp_path / "fake.py"
+    fake.write_text("import importlib\nNEW = 'sharedsteer.studies.x'\n"
+                    "def f(n):\n    importlib.import_module(NEW)\n    importlib.import_module('a.b')\n"
+                    "    importlib.import_module(f'sharedsteer.cli.{n}')\n    importlib.import_module(n)\n")
+    got = [i.target for i in _imports_by_name("sharedsteer.analysis.fake", fake)]
+    assert got == ["sharedsteer.studies.x", "a.b", "sharedsteer.cli.", ""]
+    assert _layer_violations([Import("sharedsteer.analysis.fake", got[0], 0, True)])

@@ -6,7 +6,8 @@ validation page, so it belongs to the studies layer, above ``analysis/``
 ``from sharedsteer.analysis.report import build_report`` gives
 :func:`sharedsteer.studies.report.build_report` with a :class:`DeprecationWarning`. Importing this
 module imports nothing of ``studies/``: the new module is looked up by name only when an old
-name is used (module ``__getattr__``, PEP 562).
+name is used (module ``__getattr__``, PEP 562). That lookup by name goes up the layers; it is
+listed, with its end in 0.3, in ``BY_NAME`` of ``tests/test_layers.py``.
 """
 
 from __future__ import annotations
