@@ -7,7 +7,7 @@ import pytest
 from sharedsteer.cli.main import main
 from sharedsteer.models.vehicle_dynamics import bicycle_steady_state
 from sharedsteer.models.vehicle_catalog import get_vehicle
-from sharedsteer.scenarios.run import build_run
+from sharedsteer.scenarios.run import automation_kind, build_run
 from sharedsteer.scenarios.scenario import load_scenario
 from sharedsteer.sim.log import read_log
 
@@ -148,3 +148,14 @@ def test_the_carried_driver_state_goes_in_unchanged_and_comes_out_as_a_snapshot(
         logs.append(read_log(out).data.drop(columns="planner_solve_time"))
     pd.testing.assert_frame_equal(logs[0], logs[1], check_exact=True)
     assert first.driver_state == end  # the result's snapshot did not move with the later runs
+
+
+@pytest.mark.parametrize("scenario, scheme, kind", [("ch2", "manual", None), ("ch3", "manual", "pure_pursuit"),
+                                                    ("ch3", "coupled_low", "pure_pursuit")])
+def test_the_automation_a_run_builds_is_the_one_automation_kind_names(tmp_path, scenario, scheme, kind):
+    # one rule for the virtual run and hil: Manual control in ch2 runs no automation, in ch3 a
+    # silent one (automation_in_manual, 3.3.2)
+    sc = load_scenario(scenario)
+    assert automation_kind(scheme, sc) == kind
+    run = build_run(scenario, scheme=scheme, out=tmp_path / "r.parquet", duration=1.0)
+    assert ("automation" in run.components) == (kind is not None)

@@ -46,7 +46,7 @@ from sharedsteer.hil.plant import DeviceWheelPlant, device_step
 from sharedsteer.hil.server import add_ui_bridge
 from sharedsteer.road.obstacles import clearance
 from sharedsteer.scenarios.result import RunResult
-from sharedsteer.scenarios.run import _automation_kind, build_run
+from sharedsteer.scenarios.run import automation_kind, build_run
 from sharedsteer.scenarios.scenario import Scenario, load_scenario
 from sharedsteer.schemes import SCHEME_IDS
 from sharedsteer.sim import Simulator
@@ -182,7 +182,7 @@ def build_realtime_run(scenario, *, scheme: str, wheel, out=None, duration: floa
         raise InputError(f"unknown scheme {scheme!r}; available: {', '.join(SCHEME_IDS)}")
     clock = MonitoredWallClock(period=scenario.physics_period)
     own_planner = False
-    kind = _automation_kind(scheme, scenario)
+    kind = automation_kind(scheme, scenario)
     if kind == "nmpc" and planner is None:
         planner = PlannerProcess(scenario, scheme)
         own_planner = True

@@ -33,7 +33,7 @@ from typing import Any
 from sharedsteer.errors import InputError
 from sharedsteer.hil.runtime import PlannerProcess, build_realtime_run, wait_for_device
 from sharedsteer.hil.survey import COMMENT_LIMIT, FREE_TEXT_ITEM, SURVEY_ITEMS, check_survey, terminal_survey
-from sharedsteer.scenarios.run import _automation_kind
+from sharedsteer.scenarios.run import automation_kind
 from sharedsteer.sim.log import recover
 from sharedsteer.studies import catalog
 from sharedsteer.studies.protocol import expand, load_study, participant_rows
@@ -226,7 +226,7 @@ def run_session(study, out_dir, *, wheel, participant: str | None = None, partic
                 status(state="waiting", participant=participant, message="waiting for the operator to start")
                 ui.wait_for_action(("start", "next"), timeout=None)
             first = False
-            kind = _automation_kind(t.scheme, scenario)
+            kind = automation_kind(t.scheme, scenario)
             planner = None
             if kind == "nmpc":
                 key = (t.scheme == "active_safety", scenario.track, scenario.speed)

@@ -219,8 +219,34 @@ class _Events(Component):
         return {"event": ";".join(v for v in u.values() if v)}
 
 
-def _automation_kind(scheme: str, scenario: Scenario) -> str | None:
-    """Which automation runs: the scenario's system, except under Manual control unless asked."""
+def automation_kind(scheme: str, scenario: Scenario) -> str | None:
+    """Which automation system runs in a run of ``scheme`` in ``scenario``, if any.
+
+    The scenario's system (``Scenario.automation``), except under Manual control, where the
+    automation runs (silently, its setpoint logged for 3.3.2) only if
+    ``Scenario.automation_in_manual`` asks for it. The virtual run (:func:`build_run`) and the
+    real-time run and session (``hil``) decide with this one rule.
+
+    Parameters
+    ----------
+    scheme : str
+        Control-sharing scheme identifier (:data:`sharedsteer.schemes.SCHEME_IDS`).
+    scenario : Scenario
+        The scenario of the run.
+
+    Returns
+    -------
+    str or None
+        ``"nmpc"`` or ``"pure_pursuit"``; None when no automation runs.
+
+    Examples
+    --------
+    >>> from sharedsteer.scenarios.scenario import Scenario
+    >>> automation_kind("hsc", Scenario()), automation_kind("manual", Scenario())
+    ('nmpc', None)
+    >>> automation_kind("manual", Scenario(automation="pure_pursuit", automation_in_manual=True))
+    'pure_pursuit'
+    """
     if scheme == "manual" and not scenario.automation_in_manual:
         return None
     return scenario.automation
@@ -491,7 +517,7 @@ def build_run(scenario: Scenario | str, *, scheme: str = "manual", seed: int = 0
     for port in ("automation_stiffness", "automation_integral_gain", "decoupled"):
         b.connect(f"scheme.{port}", f"plant.{port}")
 
-    kind = _automation_kind(scheme, scenario)
+    kind = automation_kind(scheme, scenario)
     auto = None
     if kind == "nmpc":
         auto = b.add(_nmpc_automation(s, planner, clock))
