@@ -13,24 +13,16 @@ import math
 from sharedsteer.automation.torque import table_2_1_gains, table_3_1_gains
 from sharedsteer.errors import InputError, require_in
 from sharedsteer.schemes.base import Coupling, Scheme, SchemeEvent
+from sharedsteer.schemes.ids import CHAPTER2, CHAPTER3, LABELS, SCHEME_IDS
+
+__all__ = ["make_scheme", "SCHEME_IDS", "CHAPTER2", "CHAPTER3", "LABELS"]
 
 B, REQ, DONE = SchemeEvent.BUTTON, SchemeEvent.AUTOMATION_REQUEST, SchemeEvent.AUTOMATION_DONE
 
-CHAPTER2 = ("manual", "automatic", "active_safety", "autopilot", "hsc", "adaptive_hsc")
-CHAPTER3 = ("coupled_low", "coupled_high", "decoupled")
-SCHEME_IDS = CHAPTER2 + CHAPTER3
-"""Identifiers: ``manual`` serves as Manual Control (Ch. 2) and Manual Driving (Ch. 3)."""
-
-LABELS = {"manual": "Manual Control", "automatic": "Automatic Control", "active_safety": "Active Safety",
-          "autopilot": "Autopilot", "hsc": "Haptic Shared Control",
-          "adaptive_hsc": "Adaptive Haptic Shared Control", "coupled_low": "Coupled Low",
-          "coupled_high": "Coupled High", "decoupled": "Decoupled with Feedback"}
-
-
 def _pi(condition: str, automation_stiffness: float | None, **kw) -> Coupling:
     g = table_2_1_gains(condition)
-    kp = g.proportional_gain if automation_stiffness is None else automation_stiffness
-    return Coupling(automation_stiffness=kp, automation_integral_gain=g.integral_gain, automation_engaged=True, **kw)
+    stiffness = g.proportional_gain if automation_stiffness is None else automation_stiffness
+    return Coupling(automation_stiffness=stiffness, automation_integral_gain=g.integral_gain, automation_engaged=True, **kw)
 
 
 def make_scheme(name: str, *, automation_stiffness: float | None = None) -> Scheme:
@@ -94,9 +86,9 @@ def make_scheme(name: str, *, automation_stiffness: float | None = None) -> Sche
     # automation off during its manoeuvre (and Decoupled drivers could not avoid the adversarial
     # manoeuvre, 8/8 hits, which a working off-switch would have allowed). A new obstacle during
     # the take-over request starts a new evasion: the automation still holds the wheel then.
-    k_a = table_3_1_gains(name).automation_stiffness if k is None else k
-    on = Coupling(automation_stiffness=k_a, decoupled=(name == "decoupled"), automation_engaged=True, message="AUTOMATION IS ON")
-    tor = Coupling(automation_stiffness=k_a, decoupled=(name == "decoupled"), automation_engaged=True, message="TAKE OVER CONTROL")
+    stiffness = table_3_1_gains(name).automation_stiffness if k is None else k
+    on = Coupling(automation_stiffness=stiffness, decoupled=(name == "decoupled"), automation_engaged=True, message="AUTOMATION IS ON")
+    tor = Coupling(automation_stiffness=stiffness, decoupled=(name == "decoupled"), automation_engaged=True, message="TAKE OVER CONTROL")
     return Scheme(name, "driver", {"driver": Coupling(), "evasion": on, "take_over_request": tor},
                   {"driver": {REQ: "evasion"}, "evasion": {DONE: "take_over_request"},
                    "take_over_request": {B: "driver", REQ: "evasion"}},
