@@ -26,7 +26,7 @@ def model():
 
 @pytest.fixture(scope="module")
 def planner(straight, model):
-    # generous timeout: behaviour is tested here, timing by benchmarks/nmpc.py
+    # generous timeout: behavior is tested here, timing by benchmarks/nmpc.py
     return NMPCPlanner(straight, model, active_safety_settings(NMPCSettings(timeout=2.0)))
 
 

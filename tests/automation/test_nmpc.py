@@ -18,7 +18,7 @@ from sharedsteer.road.tracks import chapter2_track
 
 DURATION = 32.0  # s: 320 m at 10 m/s, four obstacles, then a 100 m run-out with two turns
 STATIONS = (80.0, 125.0, 172.0, 215.0)  # m, gaps 40-50 m as in 2.2.2
-# behaviour, not timing, is tested here: a generous timeout keeps a loaded machine from turning
+# behavior, not timing, is tested here: a generous timeout keeps a loaded machine from turning
 # slow converged solves into fallbacks (timing is measured by benchmarks/nmpc.py)
 SETTINGS = NMPCSettings(timeout=2.0)
 

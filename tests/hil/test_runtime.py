@@ -11,6 +11,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+import sharedsteer.hil.clock as clock_module
+import sharedsteer.sim.engine as engine_module
+
 from sharedsteer.hil.rig import FLAG_ENABLED, UdpWheel
 from sharedsteer.hil.runtime import (DeviceWheelPlant, KeyboardWheel, MonitoredWallClock, RateMonitor, SafetyMonitor,
                                      build_realtime_run, wait_for_device)
@@ -99,11 +102,12 @@ def test_monitored_clock_counts_misses():
     assert s["period_error_max_ms"] > 5.0
 
 
-def test_monitored_clock_miss_is_a_tick_starting_more_than_one_period_late():
+def test_monitored_clock_miss_is_a_tick_starting_more_than_one_period_late(fake_time):
+    fake = fake_time  # a loaded machine must not add misses of its own
     c = MonitoredWallClock(period=0.001)
     c.start()
     c.wait_until(0.0)
-    time.sleep(0.0015)
+    fake.sleep(0.0015)
     c.wait_until(0.0)  # due at 0, started >= 1.5 ms late: a miss
     c.wait_until(0.5)  # waits for its due time: on time
     s = c.summary()
@@ -146,13 +150,17 @@ class _FakeTime:
         return self.now
 
 
-def test_monitored_clock_collects_the_young_generation_only_with_time_to_spare(monkeypatch):
-    import sharedsteer.hil.clock as clock_module
-    import sharedsteer.sim.engine as engine_module
-
+@pytest.fixture
+def fake_time(monkeypatch):
+    """The clock and the engine read :class:`_FakeTime` instead of the time module."""
     fake = _FakeTime()
     monkeypatch.setattr(clock_module, "_time", fake)
     monkeypatch.setattr(engine_module, "_time", fake)
+    return fake
+
+
+def test_monitored_clock_collects_the_young_generation_only_with_time_to_spare(fake_time, monkeypatch):
+    fake = fake_time
     collected = []
 
     def collect(generation):
@@ -183,7 +191,8 @@ def test_monitored_clock_collects_the_young_generation_only_with_time_to_spare(m
     assert tight.summary()["gc_collections"] == 0 and not collected
 
 
-def test_rate_monitor_reports_the_worst_tick_since_its_last_sample():
+def test_rate_monitor_reports_the_worst_tick_since_its_last_sample(fake_time):
+    fake = fake_time
     c = MonitoredWallClock(period=0.001)
     m = RateMonitor(c, storm_misses=1)
     c.start()
@@ -191,7 +200,7 @@ def test_rate_monitor_reports_the_worst_tick_since_its_last_sample():
         c.wait_until(k * 0.001)
     first = m.update(0.0, {})
     assert first["deadline_misses"] == 0 and first["overrun_storm"] == 0 and first["tick_lateness"] < 0.001
-    time.sleep(0.004)
+    fake.sleep(0.004)
     c.wait_until(0.005)
     c.wait_until(0.006)
     out = m.update(0.01, {})

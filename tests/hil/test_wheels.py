@@ -147,7 +147,7 @@ def test_force_keeps_playing_for_120_s_and_the_fake_catches_the_old_bug():
     assert plays[0] == 0.0 and max(b - a for a, b in zip(plays, plays[1:])) <= 2.0 + 0.002 + 1e-9  # one command late at most
     assert len(dev.uploads) <= 3  # level 0 at start, 1 N m once: play does not need uploads
 
-    # the same fake with the old behaviour (65.535 s, played once) loses the force at 65.5 s
+    # the same fake with the old behavior (65.535 s, played once) loses the force at 65.5 s
     clock2 = Clock()
     dev2 = KernelLikeDevice(clock2)
     old = EvdevWheel(dev2, backend_with(dev2), EvdevCalibration(max_torque=2.0, torque_limit=2.0,

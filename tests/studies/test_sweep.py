@@ -20,7 +20,7 @@ def test_grid_of_trials_with_overrides_and_common_random_numbers():
     assert all(t.scheme == "coupled_low" and t.parameter_overrides == {"automation_stiffness": 6.0} for t in coupled)
     dec = [t for t in trials if t.run_id.startswith("decoupled-")]
     assert all(t.scheme == "decoupled" and t.parameter_overrides == {} for t in dec)
-    # the same participant and behaviour meets the same road, obstacle and seed at every value
+    # the same participant and behavior meets the same road, obstacle and seed at every value
     for t in trials:
         twin = next(u for u in trials if u.run_id == "decoupled-" + t.run_id.split("-", 1)[1])
         assert (t.seed, t.scenario_overrides, t.participant_seed) == (twin.seed, twin.scenario_overrides,

@@ -1,4 +1,4 @@
-"""The trial function: fault behaviours become perception, results emerge from the closed loop."""
+"""The trial function: fault behaviors become perception, results emerge from the closed loop."""
 
 import dataclasses
 

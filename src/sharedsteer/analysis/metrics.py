@@ -86,14 +86,14 @@ SETPOINT_THRESHOLD = math.radians(5.0)
 """Setpoint level (rad, 5 degrees) that defines the Driver Lag instants t0 and t1 (spec 3.2.7)."""
 
 AUTOMATION_BEHAVIORS = ("intended", "idle", "adversarial", "manual")
-"""Automation behaviour of an obstacle encounter (spec 3.2.6, Fig. 3.5); ``manual`` for
+"""Automation behavior of an obstacle encounter (spec 3.2.6, Fig. 3.5); ``manual`` for
 encounters without automation (Chapter 3 Manual Driving, Chapter 2 Manual Control)."""
 
 EXPANSIONS = ("semi_axes", "any_heading", "aligned", "footprint")
 """How the obstacle boundary is expanded by the ego vehicle for the hit test (see
 :func:`obstacle_hit`)."""
 
-# which metrics the spec analyses for each behaviour (3.2.7: only hits for idle/adversarial;
+# which metrics the spec analyses for each behavior (3.2.7: only hits for idle/adversarial;
 # T_e and T_t need automation)
 _METRICS_BY_BEHAVIOR = {
     "intended": {"approach_distance", "rms_lateral_deviation", "peak_excursion", "excursion_time",
@@ -173,7 +173,7 @@ def frenet(x, y, centerline: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def obstacles_from_table(table: Any, centerline: Any) -> tuple[list[Obstacle], list[str]]:
-    """Obstacles and their automation behaviour from a table.
+    """Obstacles and their automation behavior from a table.
 
     Columns ``x``, ``y`` and ``radius`` (circles) or ``semi_axis_along``, ``semi_axis_across``
     (ellipses whose axes follow the road direction at the obstacle, or ``heading`` in rad when
@@ -740,7 +740,7 @@ def obstacle_metrics(trajectory: Mapping[str, Any], centerline: Any, obstacles: 
     ------
     InputError
         If a column is missing or not finite, time does not increase, there are fewer than two
-        samples or no obstacle, or a behaviour or expansion is unknown.
+        samples or no obstacle, or a behavior or expansion is unknown.
 
     Examples
     --------

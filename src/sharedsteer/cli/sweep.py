@@ -43,18 +43,18 @@ def add_sweep(commands) -> None:
     p = commands.add_parser(
         "sweep", help="hit rate against automation authority over a parameter grid (Fig. 3.1)",
         description="Run Chapter 3 evasions for every value of a scheme parameter and every automation "
-                    "behaviour; writes sweep.csv (value, behavior, obstacles, hits, hit_rate) and sweep.png "
+                    "behavior; writes sweep.csv (value, behavior, obstacles, hits, hit_rate) and sweep.png "
                     "into --out. The value 'decoupled' runs the decoupled scheme. Resumable like a study.")
     p.add_argument("--parameter", default="automation_stiffness",
                    help="scheme parameter to sweep (default: automation_stiffness, in N m/rad)")
     p.add_argument("--values", type=number_text("N m/rad"), default="0,2,6,12,18.46,decoupled",
                    help="comma-separated values of --parameter in its unit (N m/rad for automation_stiffness), "
                         "or 'decoupled' (default: 0,2,6,12,18.46,decoupled)")
-    p.add_argument("--behaviors", default="intended,idle,adversarial", help="automation behaviours (default: intended,idle,adversarial)")
+    p.add_argument("--behaviors", default="intended,idle,adversarial", help="automation behaviors (default: intended,idle,adversarial)")
     p.add_argument("--participants", type=positive_int(), default=16,
-                   help="synthetic participants per value and behaviour (default: 16)")
+                   help="synthetic participants per value and behavior (default: 16)")
     p.add_argument("--repetitions", type=positive_int(), default=1,
-                   help="trials per participant, value and behaviour (default: 1)")
+                   help="trials per participant, value and behavior (default: 1)")
     p.add_argument("--study", default="ch3", help="study whose obstacles and placement are used (default: ch3)")
     p.add_argument("--coupled-scheme", default="coupled_low",
                    help="scheme of the numeric values, its automation impedance replaced by the value "

@@ -36,7 +36,7 @@ from sharedsteer.studies.runner import WATCHDOG_PERIOD_S
 
 CALLS_FILE = "calls.txt"
 
-# hit probability of the fake per (scheme, fault or behaviour): enough structure for the
+# hit probability of the fake per (scheme, fault or behavior): enough structure for the
 # summary to show differences, nothing more
 _HIT_PROBABILITY = {"none": 0.05, "human": 0.3, "automation": 0.2, "intended": 0.05, "manual": 0.3,
                     "idle": 0.5, "adversarial": 0.4}

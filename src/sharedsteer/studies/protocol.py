@@ -2,7 +2,7 @@
 
 A study definition is a TOML file (format in ``docs/studies.md``; built-ins ``ch2`` and ``ch3``
 in ``sharedsteer/data/studies``). :func:`expand` turns it into the list of :class:`Trial` that
-the runner executes: who drives, which scheme, which obstacles, which automation behaviour and
+the runner executes: who drives, which scheme, which obstacles, which automation behavior and
 which seed. The expansion is a pure function of the definition, the number of participants and
 the study seed, so every executor sees the same trials.
 
@@ -176,7 +176,7 @@ class StudyDefinition:
     ----------
     name : str
     chapter : int
-        2 or 3: selects the summary cells (fault types or automation behaviours).
+        2 or 3: selects the summary cells (fault types or automation behaviors).
     design : str
         ``within``: every participant drives every condition ``repetitions`` times (Chapter 2);
         ``between``: every participant is assigned one condition, the group (Chapter 3).

@@ -6,7 +6,7 @@ differences of 2.3) and ``ch3.toml`` (3.3.1-3.3.2); the format is in ``docs/stud
 views of the built-in files for the study report.
 
 A condition is a scheme and a level of the chapter's second factor (Chapter 2: the fault type
-``none``/``human``/``automation``; Chapter 3: the automation behaviour
+``none``/``human``/``automation``; Chapter 3: the automation behavior
 ``intended``/``idle``/``adversarial``, ``manual`` for Manual Driving). A list of schemes or levels
 is the spec's marginal over them ("All Control Conditions", "All Fault Conditions").
 """
@@ -92,7 +92,7 @@ class Condition:
     def label(self) -> str:
         """A short readable name, e.g. ``hsc / human`` or ``all of 3 schemes / none``."""
         part = (lambda v, what: v[0] if len(v) == 1 else f"all of {len(v)} {what}")
-        what = "faults" if self.factor == "fault" else "behaviours"
+        what = "faults" if self.factor == "fault" else "behaviors"
         return f"{part(self.schemes, 'schemes')} / {part(self.levels, what)}"
 
 
@@ -313,7 +313,7 @@ CHAPTER2_HITS = _hits_view(2)
 """``{scheme: {fault: (hits, obstacles)}}`` of Tables 2.2 and 2.3."""
 
 CHAPTER3_HITS = _hits_view(3)
-"""``{scheme: {automation behaviour: (hits, obstacles)}}`` of 3.3.1.1 and Fig. 3.9."""
+"""``{scheme: {automation behavior: (hits, obstacles)}}`` of 3.3.1.1 and Fig. 3.9."""
 
 CHAPTER3_MEANS = _means_view()
 """``{scheme: {metric: mean}}`` of 3.3.1.2-3.3.2.4 (intended automation / Manual Driving; units

@@ -4,7 +4,7 @@
 ``study validate`` (:mod:`sharedsteer.studies.validate`) and the power analysis
 (:mod:`sharedsteer.studies.power`) share, so all of them see the same obstacle rows: training
 trials dropped, Chapter 2 faults counted as in Table 2.3 (a fault of an absent agent is none),
-Chapter 3 behaviours filled. Beside it the names of the metrics and conditions they analyse.
+Chapter 3 behaviors filled. Beside it the names of the metrics and conditions they analyse.
 """
 
 from __future__ import annotations
@@ -82,7 +82,7 @@ class StudyData:
     name : str
         Study name (``summary.json`` ``study``).
     chapter : int
-        2 (cells by fault type) or 3 (cells by automation behaviour).
+        2 (cells by fault type) or 3 (cells by automation behavior).
     summary : dict
         ``summary.json``.
     obstacles : pandas.DataFrame

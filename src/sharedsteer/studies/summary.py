@@ -5,7 +5,7 @@ Cells follow the spec's tables. Chapter 2 (Tables 2.2, 2.3): scheme x fault type
 none/human/automation. A fault of an agent that is not in the loop is no fault: an obstacle
 hidden from the automation is an ordinary obstacle for Manual Control, one hidden from the human
 an ordinary obstacle for Automatic Control (this gives Table 2.3's 264 + 66 and 24 + 6).
-Chapter 3 (3.3.1, Fig. 3.8): scheme x automation behaviour (intended, idle, adversarial; manual
+Chapter 3 (3.3.1, Fig. 3.8): scheme x automation behavior (intended, idle, adversarial; manual
 for Manual Driving). Training trials are never summarised.
 """
 
@@ -77,7 +77,7 @@ def condition_cells(obstacles, chapter: int) -> list[dict[str, Any]]:
         "approach_distance_mean" (m)}``; Chapter 3: ``{"scheme", "automation_behavior",
         "obstacles", "hits", "peak_excursion_mean" (m), "peak_driver_torque_mean" (N m),
         "driver_lag_mean" (s)}``. Means skip missing values (hit obstacles, metrics that do not
-        apply) and are None when nothing is left. Sorted by scheme, then fault or behaviour.
+        apply) and are None when nothing is left. Sorted by scheme, then fault or behavior.
     """
     if chapter not in CELL_METRICS:
         raise InputError(f"chapter must be 2 or 3, got {chapter!r}")

@@ -1,7 +1,7 @@
 """Parameter sweeps over the Chapter 3 evasion: hit rate against automation authority
 (the fault protection trade-off of spec Fig. 3.1), on the same executors as a study.
 
-For every value of the swept parameter, every automation behaviour and every synthetic
+For every value of the swept parameter, every automation behavior and every synthetic
 participant, one trial (or ``repetitions``) is run with the scheme ``coupled`` and
 ``parameter_overrides = {parameter: value}``; the value ``decoupled`` runs the ``decoupled``
 scheme instead (steer-by-wire, the most automation authority). Obstacles and start stations
@@ -9,7 +9,7 @@ come from the Chapter 3 protocol: the in-lane obstacle at 1 s time-to-collision 
 automation, the fault obstacles at 1.5 s for idle and adversarial automation.
 
 Common random numbers: a participant's seed, start station, obstacle stations and trial seed
-depend on the participant, the behaviour and the repetition, never on the value, so the lines
+depend on the participant, the behavior and the repetition, never on the value, so the lines
 of the figure differ by the parameter alone.
 """
 
@@ -104,7 +104,7 @@ def value_label(value: float | str) -> str:
 
 def sweep_trials(parameter: str, values: Sequence[float | str], behaviors: Sequence[str], participants: int, *,
                  seed: int = 0, repetitions: int = 1, study: str = "ch3", coupled_scheme: str = COUPLED) -> list[Trial]:
-    """The trials of a sweep, one per value, behaviour, participant and repetition.
+    """The trials of a sweep, one per value, behavior, participant and repetition.
 
     ``coupled_scheme`` is the scheme the numeric values run with (its impedance replaced by the
     value); ``decoupled`` always runs the decoupled scheme.
@@ -142,7 +142,7 @@ def _rng(seed: int, *keys: int):
 
 def sweep_rows(obstacles, trials: Sequence[Trial], values: Sequence[float | str],
                behaviors: Sequence[str]) -> list[dict[str, Any]]:
-    """Aggregate obstacle rows into ``sweep.csv`` rows, in the order of values then behaviours.
+    """Aggregate obstacle rows into ``sweep.csv`` rows, in the order of values then behaviors.
 
     ``hit_rate`` is hits / obstacles (None for a cell without obstacles).
     """
@@ -167,7 +167,7 @@ def sweep_rows(obstacles, trials: Sequence[Trial], values: Sequence[float | str]
 
 
 def plot_sweep(rows: Sequence[dict[str, Any]], path: str | Path, parameter: str) -> Path:
-    """Hit rate against automation authority, one line per behaviour (cf. spec Fig. 3.1)."""
+    """Hit rate against automation authority, one line per behavior (cf. spec Fig. 3.1)."""
     # lazy: matplotlib costs 0.7 s at import; only the figures need it
     import matplotlib
 
@@ -215,11 +215,11 @@ def run_sweep(parameter: str, values: Sequence[float | str] | str, behaviors: Se
     behaviors
         Any of intended, idle, adversarial.
     participants
-        Synthetic participants per value and behaviour.
+        Synthetic participants per value and behavior.
     out_dir, seed, workers, scheduler, trial_function, progress, scheduler_timeout
         As for :func:`sharedsteer.studies.runner.run_study`.
     repetitions
-        Trials per participant, value and behaviour.
+        Trials per participant, value and behavior.
     study
         The study whose obstacles and placement are used (``ch3``).
     coupled_scheme

@@ -2,7 +2,7 @@
 
 :func:`run_trial` is the trial function the study runner calls in its workers
 (``sharedsteer.studies.trial:run_trial``). It applies the trial's scenario overrides, turns the
-automation behaviour of a Chapter 3 fault trial into scenario data (idle: the automation does
+automation behavior of a Chapter 3 fault trial into scenario data (idle: the automation does
 not perceive the obstacle; adversarial: the automation's fault setting starts an evasion into
 the oncoming lane ``time_available`` before the oncoming obstacle, which it does not perceive),
 builds the synthetic participant from its seed, runs the trial,

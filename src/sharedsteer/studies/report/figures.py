@@ -241,7 +241,7 @@ def ch3_figures(study, models, out_dir, published, encounters) -> list[ReportFig
         figs.append(_trajectory(encounters, study, out_dir, "fig3_8_trajectories",
                                 "Fig. 3.8: Trajectories around the obstacles",
                                 "Lateral offset from the road centerline around each obstacle per evasion scheme "
-                                "and automation behaviour: individual trajectories (grey, capped), median and "
+                                "and automation behavior: individual trajectories (grey, capped), median and "
                                 "5th-95th percentile band; obstacles to scale in red; hits/obstacles and N."))
         fig = _steering_figure(encounters, schemes)
         if fig is not None:

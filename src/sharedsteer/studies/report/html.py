@@ -32,7 +32,7 @@ _ENV = environment(p_value=format_p, stars=significance_stars, statistic=format_
 
 def header_rows(header) -> list[list[dict]]:
     """A table header as HTML rows of ``{text, colspan, rowspan}``: one row, or two when headers
-    read ``"group: column"`` (the spec's layout: the fault or behaviour spans its columns).
+    read ``"group: column"`` (the spec's layout: the fault or behavior spans its columns).
 
     Examples
     --------

@@ -24,7 +24,7 @@ def scheme_label(scheme: str) -> str:
 
 
 def level_label(v) -> str:
-    """The spec's name of a level of any factor: a fault, an automation behaviour or a scheme."""
+    """The spec's name of a level of any factor: a fault, an automation behavior or a scheme."""
     if v in FAULT_LABELS:
         return FAULT_LABELS[v]
     if v in BEHAVIOR_LABELS and v != "manual":  # "manual" is the Manual Driving scheme

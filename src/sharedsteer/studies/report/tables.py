@@ -45,7 +45,7 @@ def _published_sum(chapter, schemes, levels):
 def _hit_table(obs, tid, title, schemes, factor, levels, labels, chapter, published, total_row):
     header = ["control condition" if chapter == 2 else "evasion scheme"]
     for lv in [*levels, None]:
-        name = labels[lv] if lv is not None else ("All fault conditions" if chapter == 2 else "All behaviours")
+        name = labels[lv] if lv is not None else ("All fault conditions" if chapter == 2 else "All behaviors")
         header += [f"{name}: obstacles hit (hits/obstacles)", f"{name}: hits (%)"]
         if published:
             header.append(f"{name}: published (spec) (hits/obstacles, %)")
@@ -119,7 +119,7 @@ def study_tables(study: StudyData, *, published: bool = True) -> list[Table]:
     grouped = obs.assign(automation_behavior=obs["automation_behavior"].replace("manual", "intended"))
     behaviors = [b for b in BEHAVIORS if (grouped["automation_behavior"] == b).any()]
     labels = {**BEHAVIOR_LABELS, "intended": "Intended / Manual"}
-    tables.append(_hit_table(grouped, "table-3-hits", "Obstacle Hits by evasion scheme and automation behaviour "
+    tables.append(_hit_table(grouped, "table-3-hits", "Obstacle Hits by evasion scheme and automation behavior "
                              "(3.3.1.1, Fig. 3.9)", schemes, "automation_behavior", behaviors, labels, 3,
                              published, False))
     main = obs[obs["automation_behavior"].isin(["intended", "manual"])]
