@@ -262,3 +262,15 @@ def test_building_the_parser_loads_no_numba():
             "print('numba' in sys.modules, 'sharedsteer.schemes.registry' in sys.modules, len(s.SCHEME_IDS))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["False", "False", "9"]
+
+
+def test_building_the_parser_loads_neither_the_study_runner_nor_pandas():
+    # the executor options' default trial function is read from sharedsteer.studies, not from
+    # the runner (pandas and pyarrow: 0.2-0.35 s of every `sharedsteer --help`)
+    code = ("import sys; from sharedsteer.cli.main import build_parser; p = build_parser(); "
+            "loaded = [m in sys.modules for m in ('pandas', 'pyarrow')]; "
+            "from sharedsteer.studies import DEFAULT_TRIAL_FUNCTION as d; "
+            "import sharedsteer.studies.runner as r; "
+            "print(*loaded, r.DEFAULT_TRIAL_FUNCTION is d)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "False", "True"]

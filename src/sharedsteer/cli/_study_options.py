@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from sharedsteer.cli._common import positive_float, positive_int, seed
+from sharedsteer.studies import DEFAULT_TRIAL_FUNCTION
 
 # lazy imports: a command imports what it runs when it runs, so that `sharedsteer --help` starts in
 # 0.4 s instead of the 11 s of importing every command's code (docs/architecture.md)
@@ -36,8 +37,6 @@ def one_line_io_errors(command):
 
 def add_executor_options(p: argparse.ArgumentParser) -> None:
     """The options that choose where trials run (shared by ``study run``, ``study sweep`` and ``study power``)."""
-    from sharedsteer.studies.runner import DEFAULT_TRIAL_FUNCTION
-
     p.add_argument("--workers", type=positive_int(), default=None,
                    help="local worker processes; 1 runs serially (default: one per core)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",

@@ -7,3 +7,8 @@ design (:mod:`~sharedsteer.studies.power`).
 The trial function (``sharedsteer.studies.trial.run_trial``) is imported by dotted path in the
 worker processes; nothing here imports it at module load.
 """
+
+DEFAULT_TRIAL_FUNCTION = "sharedsteer.studies.trial:run_trial"
+"""The trial function a study runs unless told otherwise (``MODULE:FUNCTION``); defined here, not
+in :mod:`~sharedsteer.studies.runner`, so that the command line's parser reads it without
+importing the runner (pandas and pyarrow, about 0.2-0.35 s)."""

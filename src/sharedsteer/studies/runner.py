@@ -54,9 +54,9 @@ from sharedsteer.studies.protocol import (
     load_study,
     participant_rows,
 )
+from sharedsteer.studies import DEFAULT_TRIAL_FUNCTION
 from sharedsteer.studies.summary import write_summary
 
-DEFAULT_TRIAL_FUNCTION = "sharedsteer.studies.trial:run_trial"
 RUN_STATUSES = ("terminated", "truncated")
 FAULTS = ("none", "human", "automation")
 
