@@ -56,9 +56,19 @@ def test_kinds_do_not_move_the_stations():
 @pytest.mark.slow
 def test_pilot_path_is_the_logged_path_after_the_obstacle_stopped(tmp_path):
     design = PilotDesign(subjects=1, obstacles=2, duration=30.0, lead_distance=120.0)
-    path, records = run_pilot(tmp_path, design, seed=1)
-    trial = pilot_trials(design, seed=1)[0]
-    log = read_log(tmp_path / "logs" / f"{trial['run_id']}.parquet")
+    # the plumbing needs one successful evasion: the first pilot seed whose subject makes one
+    # (which seed that is depends on the driver model, not on what is tested here)
+    for seed in range(6):
+        out = tmp_path / f"seed{seed}"
+        try:
+            path, records = run_pilot(out, design, seed=seed)
+            break
+        except InputError:  # every obstacle hit: no successful path to average
+            continue
+    else:
+        pytest.fail("no pilot seed in 0-5 gave a successful evasion")
+    trial = pilot_trials(design, seed=seed)[0]
+    log = read_log(out / "logs" / f"{trial['run_id']}.parquet")
     ok = [i for i, r in enumerate(records) if not r["hit"]]
     assert ok, "the reduced pilot needs one successful evasion"
     specs = [ObstacleSpec(**o) for o in trial["scenario_overrides"]["obstacles"]]

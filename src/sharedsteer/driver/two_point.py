@@ -11,11 +11,13 @@ the vehicle centred, the far term anticipates curvature. The law is integrated a
 own rate with finite-difference angle rates; it needs no model of the vehicle.
 
 Parameter values: the published gains (20, 9, 10) are for that paper's simulator and units and
-are marked unverified in REFERENCES.md. The defaults here were chosen by hand, on an earlier
-model of the wheel, after a small grid search (k_far 5, 10, 15; k_near 8, 15, 25; k_I 3, 6; near
-point 6, 10 m) over the visible obstacles of two Chapter 2 runs with the HMMWV at 10 m/s; no
-script reproduces them (k_I = 4 was not a point of that grid, and the search script was removed
-in issue 17). They are parameters, not constants.
+are marked unverified in REFERENCES.md. ``k_near`` is calibrated on the manual conditions of both
+studies (``benchmarks/calibrate_driver.py``, ``--grid two_point.k_near=...``; docs/virtual-studies.md).
+The other defaults were chosen by hand, on an earlier model of the wheel, after a small grid
+search (k_far 5, 10, 15; k_near 8, 15, 25; k_I 3, 6; near point 6, 10 m) over the visible
+obstacles of two Chapter 2 runs with the HMMWV at 10 m/s; no script reproduces them (k_I = 4 was
+not a point of that grid, and the search script was removed in issue 17). They are parameters,
+not constants.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ class TwoPointParams:
     far_time: float = param(1.5, "s", "chosen: far point preview time; 0.9 s in Salvucci & Gray puts it almost on the near point at 10 m/s", positive=True)
     far_distance_min: float = param(15.0, "m", "chosen: keeps the far point beyond the near point at low speed", positive=True)
     k_far: float = param(5.0, "-", "chosen (published 20, other units): gain on the far-point angle rate", nonnegative=True)
-    k_near: float = param(15.0, "-", "chosen (published 9): gain on the near-point angle rate", nonnegative=True)
+    k_near: float = param(10.0, "-", "calibrated on every calibrated value of both manual conditions with the driver's evidence gain and latency fixed (benchmarks/calibrate_driver.py --chapters 2,3 --participants 3 --seeds 0,1,2 --grid two_point.k_near=...: 7.5 / 10 / 15 / 20 scored 1.215 / 0.209 / 0.472 / 4.816, docs/virtual-studies.md); before, 15 chosen by hand on an earlier wheel; Salvucci & Gray 2004 publish 9 in their units: gain on the near-point angle rate", nonnegative=True)
     k_integral: float = param(4.0, "1/s", "chosen (published 10): gain on the near-point angle", nonnegative=True)
     max_setpoint: float = param(math.radians(450.0), "rad", "chosen: lock-to-lock limit of a 900 degree wheel", positive=True)
 
