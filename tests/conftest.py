@@ -7,10 +7,19 @@ so helpers are offered as fixtures rather than importable functions.
 from __future__ import annotations
 
 import math
+import os
 import shutil
 
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# CI is a gate, so its property tests draw the same examples on every run (a red CI names a commit,
+# not a lucky draw); a local run keeps exploring new examples. A failure found locally is fixed and
+# its example kept as an explicit test.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 
 @pytest.fixture

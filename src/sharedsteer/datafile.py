@@ -12,7 +12,8 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from sharedsteer.errors import InputError, kind_of, require_columns, require_finite, require_monotonic, short_repr
+from sharedsteer.errors import (InputError, kind_of, require_columns, require_finite, require_known_keys,
+                               require_monotonic, short_repr)
 
 
 def read_data_file(path: str | Path, what: str, *, doc: str = "docs/road.md") -> Any:
@@ -100,9 +101,7 @@ def check_fields(cls: type, table: Any, where: str) -> dict:
         raise InputError(f"{where} must be a table, got {kind_of(table)} {short_repr(table)}")
     hints = typing.get_type_hints(cls)
     known = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(table) - set(known))
-    if unknown:
-        raise InputError(f"{where}: unknown key(s) {', '.join(map(str, unknown))}; known: {', '.join(sorted(known))}")
+    require_known_keys(where, table, sorted(known))
     for key, value in table.items():
         _check_value(f"{where} {key}", value, hints[key])
     return table

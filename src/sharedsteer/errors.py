@@ -52,6 +52,38 @@ def require_in(name: str, value: Any, allowed: Iterable[Any]) -> None:
         raise InputError(f"unknown {name} {value!r}; choose one of: {choices}")
 
 
+def key_text(key: Any) -> str:
+    """A key from a user's file as it may appear in a one-line message.
+
+    A plain name is shown as is; anything else (spaces, newlines, an empty string, a non-string
+    key) is shown as its ``repr``, so a message stays one line and a stray key is visible.
+    """
+    if isinstance(key, str) and key.isidentifier():
+        return key
+    return short_repr(key)
+
+
+def require_known_keys(where: str, table: Iterable[Any], known: Iterable[str], *, word: str = "known") -> None:
+    """Raise :class:`InputError` if ``table`` (a mapping, or its keys) has a key not in ``known``.
+
+    The message names ``where``, every unknown key (through :func:`key_text`) and the keys that
+    exist, in the order ``known`` gives them.
+
+    Examples
+    --------
+    >>> require_known_keys("study.toml [placement]", {"gap": 1, "\\n": 2}, ("obstacle_gap",))
+    Traceback (most recent call last):
+    ...
+    sharedsteer.errors.InputError: study.toml [placement]: unknown key(s) '\\n', gap; known: obstacle_gap
+    """
+    known = list(known)
+    known_set = set(known)
+    unknown = sorted((k for k in table if k not in known_set), key=lambda k: (str(type(k)), str(k)))
+    if unknown:
+        raise InputError(f"{where}: unknown key(s) {', '.join(key_text(k) for k in unknown)}; "
+                         f"{word}: {', '.join(known)}")
+
+
 def require_monotonic(name: str, values: Any, *, strict: bool = True) -> None:
     """Raise :class:`InputError` unless ``values`` increase (strictly by default)."""
     arr = np.asarray(values, dtype=float)

@@ -19,7 +19,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from sharedsteer.errors import InputError
@@ -86,6 +86,7 @@ def test_scenario_file_mutations(tmp_path, data):
 @given(key=st.sampled_from(["speed", "duration", "track", "obstacles", "obstacle_schedule", "lane_offset",
                             "physics_period", "automation", "steering_input", "start_station", "vehicle"]),
        value=VALUES)
+@example(key="obstacle_schedule", value={" ": 1, "a\nb": 2})
 def test_scenario_values_of_any_type(key, value):
     import tomllib
 
@@ -115,6 +116,7 @@ def test_study_file_mutations(tmp_path, data):
                              ("fault_obstacle", "idle"), ("training", "trials"), ("randomization",),
                              ("session", "carry_state"), ("scenario",)]),
        value=VALUES)
+@example(path=("placement",), value={"": 0, "\n": []})  # found by CI: a key with a newline broke the one line
 def test_study_values_of_any_type(path, value):
     import tomllib
 

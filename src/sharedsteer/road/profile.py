@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from sharedsteer.datafile import read_data_file
-from sharedsteer.errors import InputError, require_finite, require_positive
+from sharedsteer.errors import InputError, require_finite, require_known_keys, require_positive
 from sharedsteer.params import param, validate
 
 __all__ = ["Cleat", "CleatStripParams", "CrownedRoadParams", "PiecewiseLinear", "PROFILE_FORMAT", "Pothole",
@@ -681,9 +681,7 @@ def parse_profile(data: Any, *, source: str = "profile") -> RoadProfile:
     if data.get("format") != PROFILE_FORMAT:
         raise InputError(f"{source}: 'format' must be {PROFILE_FORMAT!r}, got {data.get('format')!r}")
     known = {"format", "name", "description", "cleats", "potholes", *_TABLES}
-    unknown = sorted(set(data) - known)
-    if unknown:
-        raise InputError(f"{source}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(known))}")
+    require_known_keys(source, data, sorted(known), word="allowed")
     kwargs: dict[str, Any] = {"name": str(data.get("name", ""))}
     for key, (attr, axis) in _TABLES.items():
         if key not in data:
@@ -691,10 +689,7 @@ def parse_profile(data: Any, *, source: str = "profile") -> RoadProfile:
         t = data[key]
         if not isinstance(t, dict):
             raise InputError(f"{source}: {key} must be an object with '{axis}' and 'slope_deg' or 'slope_rad'")
-        extra = sorted(set(t) - {axis, "slope_deg", "slope_rad"})
-        if extra:
-            raise InputError(f"{source}: {key} has unknown key(s) {', '.join(extra)}; "
-                             f"allowed: {axis}, slope_deg, slope_rad")
+        require_known_keys(f"{source}: {key}", t, (axis, "slope_deg", "slope_rad"), word="allowed")
         if ("slope_deg" in t) == ("slope_rad" in t):
             raise InputError(f"{source}: {key} needs exactly one of slope_deg or slope_rad")
         unit = "slope_deg" if "slope_deg" in t else "slope_rad"
@@ -716,10 +711,8 @@ def parse_profile(data: Any, *, source: str = "profile") -> RoadProfile:
         where = f"cleats[{k}]"
         if not isinstance(c, dict):
             raise InputError(f"{source}: {where} must be an object, got {c!r}")
-        extra = sorted(set(c) - {"station", "height", "length", "angle_deg", "angle_rad"})
-        if extra:
-            raise InputError(f"{source}: {where} has unknown key(s) {', '.join(extra)}; "
-                             f"allowed: station, height, length, angle_deg, angle_rad")
+        require_known_keys(f"{source}: {where}", c, ("station", "height", "length", "angle_deg", "angle_rad"),
+                           word="allowed")
         missing = [m for m in ("station", "height", "length") if m not in c]
         if missing:
             raise InputError(f"{source}: {where} needs {', '.join(missing)} (m)")
@@ -742,9 +735,7 @@ def parse_profile(data: Any, *, source: str = "profile") -> RoadProfile:
         where = f"potholes[{k}]"
         if not isinstance(h, dict):
             raise InputError(f"{source}: {where} must be an object, got {h!r}")
-        extra = sorted(set(h) - set(allowed))
-        if extra:
-            raise InputError(f"{source}: {where} has unknown key(s) {', '.join(extra)}; allowed: {', '.join(allowed)}")
+        require_known_keys(f"{source}: {where}", h, allowed, word="allowed")
         missing = [m for m in ("station", "depth", "length") if m not in h]
         if missing:
             raise InputError(f"{source}: {where} needs {', '.join(missing)} (m)")

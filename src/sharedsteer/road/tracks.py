@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from sharedsteer.datafile import read_data_file
-from sharedsteer.errors import InputError
+from sharedsteer.errors import InputError, require_known_keys
 from sharedsteer.road.centerline import Arc, Centerline, Straight, count_turns, turns
 from sharedsteer.road.opendrive import read_xodr
 from sharedsteer.road.road import Road
@@ -154,9 +154,7 @@ def parse_track(data: Any, *, source: str = "track") -> Road:
     fmt = data.get("format")
     if fmt != TRACK_FORMAT:
         raise InputError(f"{source}: 'format' must be {TRACK_FORMAT!r}, got {fmt!r}")
-    unknown = sorted(set(data) - _TOP_KEYS)
-    if unknown:
-        raise InputError(f"{source}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(_TOP_KEYS))}")
+    require_known_keys(source, data, sorted(_TOP_KEYS), word="allowed")
     closed = data.get("closed", False)
     if not isinstance(closed, bool):
         raise InputError(f"{source}: 'closed' must be true or false, got {closed!r}")
@@ -273,10 +271,7 @@ def _number(source, key, value, *, positive=False, nonnegative=False) -> float:
 
 
 def _no_unknown(source, where, obj, known):
-    unknown = sorted(set(obj) - set(known))
-    if unknown:
-        raise InputError(f"{source}: {where} has unknown key(s) {', '.join(unknown)}; "
-                         f"allowed: {', '.join(sorted(known))}")
+    require_known_keys(f"{source}: {where}", obj, sorted(known), word="allowed")
 
 
 def _angle(source, where, obj, *, required=True, stem="heading") -> float:

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from sharedsteer.datafile import check_fields, read_text
-from sharedsteer.errors import InputError, require_finite, require_in, require_positive
+from sharedsteer.errors import InputError, require_finite, require_in, require_known_keys, require_positive
 from sharedsteer.models.rig_params import RIG
 
 BUILTIN = {"ch2": "ch2.toml", "ch3": "ch3.toml"}
@@ -272,10 +272,7 @@ class Scenario:
 
 
 def _build(cls, table: dict, where: str):
-    known = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(table) - known)
-    if unknown:
-        raise InputError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+    require_known_keys(where, table, sorted(f.name for f in dataclasses.fields(cls)))
     try:
         return cls(**table)
     except TypeError as exc:

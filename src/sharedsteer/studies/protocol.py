@@ -30,7 +30,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from sharedsteer.datafile import check_fields, read_text
-from sharedsteer.errors import InputError, require_in, require_positive, require_type
+from sharedsteer.errors import InputError, require_in, require_known_keys, require_positive, require_type
 from sharedsteer.scenarios.scenario import ObstacleSchedule, ObstacleSpec, load_scenario
 from sharedsteer.scenarios.obstacle_kinds import obstacle_kind
 
@@ -339,10 +339,7 @@ class Trial:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "Trial":
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise InputError(f"trial has unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+        require_known_keys("trial", data, sorted(f.name for f in dataclasses.fields(cls)))
         return cls(**dict(data))
 
 
@@ -362,9 +359,7 @@ def _pair(where: str, value: Any) -> tuple[float, float]:
 
 
 def _take(table: dict, known: tuple[str, ...], where: str) -> dict:
-    unknown = sorted(set(table) - set(known))
-    if unknown:
-        raise InputError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(known)}")
+    require_known_keys(where, table, known)
     return table
 
 
@@ -546,11 +541,8 @@ def _schedule_overrides(definition: StudyDefinition, scenario) -> dict:
     base = scenario.obstacle_schedule
     fields = dataclasses.asdict(base) if base is not None else {}
     fields.update(definition.run_obstacle_schedule or {})
-    known = {f.name for f in dataclasses.fields(ObstacleSchedule)}
-    unknown = sorted(set(fields) - known)
-    if unknown:
-        raise InputError(f"study {definition.name}: [run.obstacle_schedule] has unknown key(s) "
-                         f"{', '.join(unknown)}; known: {', '.join(sorted(known))}")
+    require_known_keys(f"study {definition.name}: [run.obstacle_schedule]", fields,
+                       sorted(f.name for f in dataclasses.fields(ObstacleSchedule)))
     return dataclasses.asdict(ObstacleSchedule(**fields))  # validates the merged schedule
 
 

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from sharedsteer.datafile import read_data_file
-from sharedsteer.errors import InputError
+from sharedsteer.errors import InputError, require_known_keys
 
 __all__ = ["FACTORS", "ROLES", "SIGNIFICANCE", "METRIC_UNITS", "Condition", "PublishedValue",
            "PublishedDifference", "Unpublished", "PublishedResults", "load_published", "published_hits",
@@ -178,10 +178,7 @@ def _check_keys(where: str, entry: Mapping[str, Any], required: tuple, optional:
     if missing:
         raise InputError(f"{where}: missing {', '.join(repr(k) for k in missing)}; see docs/studies.md "
                          "('study validate') for the format")
-    unknown = sorted(set(entry) - set(required) - set(optional))
-    if unknown:
-        raise InputError(f"{where}: unknown key(s) {', '.join(repr(k) for k in unknown)}; allowed: "
-                         f"{', '.join(required + optional)}")
+    require_known_keys(where, entry, (*required, *optional), word="allowed")
 
 
 def _value(where: str, entry: Mapping[str, Any], chapter: int) -> PublishedValue:
