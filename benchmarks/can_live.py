@@ -11,13 +11,18 @@ one process and its interpreter lock, as the virtual bus requires, so a sender i
 or an ECU would see no more than this. The first cycles (until the estimator's compiled step is
 warm) are excluded: ``--warmup`` of them.
 
+The threads run inside :func:`sharedsteer.rackforce.can_live.low_latency_interpreter` (0.2 ms
+thread switches, the loaded objects frozen out of the garbage collector), as ``rackforce live``
+does; ``--switch-interval-us 0`` measures the untuned interpreter.
+
 Usage: .venv/bin/python benchmarks/can_live.py [--model brush] [--cycles 2000] [--rate 250]
-       [--realtime-priority]
+       [--switch-interval-us 200] [--realtime-priority]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import platform
@@ -71,6 +76,10 @@ def main() -> int:
     ap.add_argument("--cycles", type=int, default=2000)
     ap.add_argument("--rate", type=float, default=250.0, help="input cycles per second")
     ap.add_argument("--warmup", type=int, default=50)
+    ap.add_argument("--switch-interval-us", type=float, default=None,
+                    help="run the threads inside can_live.low_latency_interpreter with this switch "
+                         "interval (us); default LIVE_SWITCH_INTERVAL_S; 0 leaves the interpreter as it is "
+                         "(5 ms switches, full garbage collections)")
     ap.add_argument("--realtime-priority", action="store_true",
                     help="ask for SCHED_FIFO 10 for the process's threads (root or CAP_SYS_NICE)")
     args = ap.parse_args()
@@ -79,7 +88,7 @@ def main() -> int:
     import cantools
 
     from sharedsteer.cli.drive import set_realtime_priority
-    from sharedsteer.rackforce.can_live import CanRackForceNode
+    from sharedsteer.rackforce.can_live import LIVE_SWITCH_INTERVAL_S, CanRackForceNode, low_latency_interpreter
 
     db = cantools.database.load_string(DBC, "dbc")
     t0 = time.perf_counter()
@@ -87,6 +96,16 @@ def main() -> int:
     compile_s = time.perf_counter() - t0
     # after compiling (which must not run at a real-time policy), before the threads start: they inherit it
     priority = set_realtime_priority(args.realtime_priority)
+    interval = LIVE_SWITCH_INTERVAL_S if args.switch_interval_us is None else args.switch_interval_us * 1e-6
+    switching = low_latency_interpreter(interval) if interval > 0 else contextlib.nullcontext()
+    with switching:
+        return _measure(args, db, node, compile_s, priority, sys.getswitchinterval())
+
+
+def _measure(args, db, node, compile_s, priority, switch_interval) -> int:
+    import can
+    import cantools
+
     channel = f"bench-{uuid.uuid4().hex}"
     node_bus, sender, listener = (can.Bus(interface="virtual", channel=channel) for _ in range(3))
     stop = threading.Event()
@@ -135,7 +154,7 @@ def main() -> int:
     p99 = _pct(f2f)["p99_us"]
     print(json.dumps({
         "benchmark": "can_live", "model": args.model, "cycles": args.cycles, "rate_hz": args.rate,
-        "estimates": st.estimates_out, "priority": priority, "lost": args.cycles - n, "compile_s": round(compile_s, 2),
+        "estimates": st.estimates_out, "priority": priority, "switch_interval_us": round(switch_interval * 1e6, 1), "lost": args.cycles - n, "compile_s": round(compile_s, 2),
         "frame_to_frame": _pct(f2f), "frame_to_receipt": _pct(f2r), "processing": _pct(st.processing_s[w:]),
         "target_p99_us": TARGET_P99_US, "meets_target": bool(p99 <= TARGET_P99_US),
         "python": sys.version.split()[0], "machine": platform.machine(),

@@ -1,6 +1,8 @@
 """Live CAN: the estimator node on python-can's virtual bus, end to end, against the batch estimator."""
 
+import gc
 import math
+import sys
 import threading
 import uuid
 
@@ -13,7 +15,7 @@ can = pytest.importorskip("can", reason="python-can is an optional dependency: p
 cantools = pytest.importorskip("cantools", reason="cantools is optional: pip install cantools")
 
 from sharedsteer.rackforce import estimate  # noqa: E402
-from sharedsteer.rackforce.can_live import CanRackForceNode, open_bus  # noqa: E402
+from sharedsteer.rackforce.can_live import CanRackForceNode, low_latency_interpreter, open_bus  # noqa: E402
 
 DBC = """VERSION ""
 NS_ :
@@ -207,3 +209,19 @@ def test_cli_live_on_the_virtual_bus(tmp_path, capsys):
     assert main(["rackforce", "live", "--interface", "virtual", "--channel", channel, "--dbc",
                  str(tmp_path / "none.dbc"), "--mapping", str(tmp_path / "map.json")]) == 2
     assert "DBC file" in capsys.readouterr().err
+
+
+def test_low_latency_interpreter_sets_and_restores_the_interpreter_also_on_error():
+    before = sys.getswitchinterval()
+    with pytest.raises(RuntimeError):
+        with low_latency_interpreter(3e-4) as previous:
+            assert previous == before
+            assert sys.getswitchinterval() == pytest.approx(3e-4)
+            assert gc.get_freeze_count() > 0  # the objects alive at entry are out of the collector's reach
+            raise RuntimeError("a crash inside the live run")
+    assert sys.getswitchinterval() == before
+    assert gc.get_freeze_count() == 0
+    with pytest.raises(InputError, match="interval_s"):
+        with low_latency_interpreter(0.0):
+            pass
+    assert sys.getswitchinterval() == before

@@ -258,7 +258,7 @@ def _from_can(args):
 
 
 def _live(args):
-    from sharedsteer.rackforce.can_live import CanRackForceNode, open_bus
+    from sharedsteer.rackforce.can_live import CanRackForceNode, low_latency_interpreter, open_bus
 
     if args.max_estimates is not None and args.max_estimates < 1:
         raise InputError(f"--max-estimates must be >= 1, got {args.max_estimates}")
@@ -273,7 +273,8 @@ def _live(args):
     priority = set_realtime_priority(args.realtime_priority)  # after compiling, which must not run at FIFO
     interrupted = False
     try:
-        node.serve(bus, duration_s=args.duration, max_estimates=args.max_estimates)
+        with low_latency_interpreter():  # the bus's own threads (python-can notifiers) must not delay the node
+            node.serve(bus, duration_s=args.duration, max_estimates=args.max_estimates)
     except KeyboardInterrupt:  # Ctrl-C ends a live run normally: report what was done
         interrupted = True
     finally:

@@ -37,9 +37,12 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import gc
 import json
 import math
+import sys
 import threading
 import time
 from pathlib import Path
@@ -50,6 +53,12 @@ import numpy as np
 from sharedsteer.errors import InputError, require_positive
 from sharedsteer.rackforce.can_input import can_libraries, read_mapping
 from sharedsteer.rackforce.estimators import OUTPUT_COLUMNS, RIGID_RING_COLUMNS, StreamingEstimator
+
+#: Thread switch interval for a live node that shares its process with other Python threads (s).
+#: Chosen and measured (docs/rack-force.md, "Live CAN"): with the interpreter's default 5 ms a node
+#: woken by a frame waits up to 5 ms for the interpreter lock held by the sending thread (p99
+#: 4.2-5.8 ms on the virtual bus, quiet 2-core machine); at 0.2 ms p99 is 0.5-1.5 ms.
+LIVE_SWITCH_INTERVAL_S = 2e-4
 
 ESTIMATE_KEYS = OUTPUT_COLUMNS + RIGID_RING_COLUMNS + ("column_torque", "counter")
 _INPUT_KEYS = ("steering_angle", "lateral_slope", "longitudinal_slope", "speed",
@@ -410,6 +419,62 @@ class CanRackForceNode:
             st.processing_s.append(time.perf_counter() - t_in)
             st.latencies_s.append(time.time() - float(msg.timestamp))
         return st
+
+
+@contextlib.contextmanager
+def low_latency_interpreter(interval_s: float = LIVE_SWITCH_INTERVAL_S):
+    """Tune the interpreter for a live run: short thread switches, no full collection pauses.
+
+    Two CPython behaviours each break a 2 ms latency target, and both are process-wide, so they
+    are changed only for the ``with`` block and restored when it ends, also on an exception:
+
+    - A thread that waits for the interpreter lock takes it only after the holder has run for
+      the switch interval (``sys.getswitchinterval()``, 5 ms by default). A node woken by a
+      frame while another thread of the process runs (the sender and listener of the virtual
+      bus, python-can notifiers, a logger) waits up to that long. The block runs at
+      ``interval_s``.
+    - The cyclic garbage collector's oldest generation walks every tracked object of the
+      process; with numpy, numba and cantools loaded that pause was 150-190 ms, once per 2000
+      cycles of the benchmark. The objects alive at entry (the loaded libraries, the compiled
+      estimator) are moved out of the collector's reach with :func:`gc.freeze`, so a collection
+      walks only what the run allocates.
+
+    Parameters
+    ----------
+    interval_s : float
+        The switch interval while the block runs (s), > 0; default
+        :data:`LIVE_SWITCH_INTERVAL_S`.
+
+    Yields
+    ------
+    float
+        The switch interval in force before the block (s).
+
+    Raises
+    ------
+    InputError
+        If ``interval_s`` is not a positive number.
+
+    Examples
+    --------
+    >>> import gc, sys
+    >>> before = sys.getswitchinterval()
+    >>> with low_latency_interpreter(1e-4):
+    ...     round(sys.getswitchinterval(), 6), gc.get_freeze_count() > 0
+    (0.0001, True)
+    >>> sys.getswitchinterval() == before
+    True
+    """
+    require_positive("interval_s", interval_s, "s")
+    previous = sys.getswitchinterval()
+    gc.collect()
+    gc.freeze()
+    sys.setswitchinterval(float(interval_s))
+    try:
+        yield previous
+    finally:
+        sys.setswitchinterval(previous)
+        gc.unfreeze()
 
 
 def _signal_range(s) -> tuple[float, float]:
