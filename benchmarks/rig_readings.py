@@ -22,10 +22,9 @@ import pyarrow.parquet as pq
 READINGS = {"R1": 110.0 / 35.2, "R2": 7.333 / 35.2, "R4": 1.0}
 
 
-def run(reading: str, seed: int, out: str, predict_with: str = "plan") -> dict:
-    import sharedsteer.automation.ocp as ocp
+def run(reading: str, seed: int, out: str, predict_with: str = "plan", delay_compensation: bool = True) -> dict:
+    import sharedsteer.scenarios.run as scenario_run
     import sharedsteer.schemes.registry as registry
-    from sharedsteer.scenarios.run import build_run
 
     factor = READINGS[reading]
     original = registry.table_2_1_gains
@@ -35,17 +34,24 @@ def run(reading: str, seed: int, out: str, predict_with: str = "plan") -> dict:
         return dataclasses.replace(g, proportional_gain=g.proportional_gain * factor,
                                    integral_gain=g.integral_gain * factor)
 
-    original_settings = ocp.scheme_settings
+    # build_run reads both names from these modules' namespaces (imported at their tops)
+    original_settings = scenario_run.scheme_settings
     registry.table_2_1_gains = scaled
-    ocp.scheme_settings = lambda scheme, **kw: original_settings(scheme, predict_with=predict_with, **kw)
+    scenario_run.scheme_settings = lambda scheme, **kw: original_settings(
+        scheme, predict_with=predict_with, delay_compensation=delay_compensation, **kw)
     try:
-        build_run("ch2", scheme="automatic", seed=seed, out=out).run()
+        r = scenario_run.build_run("ch2", scheme="automatic", seed=seed, out=out)
+        # the patches must have reached the run (an import change once made them no-ops silently)
+        assert r.planner.settings.predict_with == predict_with
+        assert r.planner.settings.delay_compensation == delay_compensation
+        r.run()
     finally:
         registry.table_2_1_gains = original
-        ocp.scheme_settings = original_settings
+        scenario_run.scheme_settings = original_settings
     t = pq.read_table(out).to_pandas()
     err = np.degrees(t.automation_setpoint - t.steering_angle)
     return {"reading": reading, "seed": seed, "predict_with": predict_with,
+            "delay_compensation": delay_compensation,
             "tracking_error_rms_deg": float(np.sqrt(np.mean(err ** 2))),
             "tracking_error_max_deg": float(np.max(np.abs(err))),
             "lateral_deviation_rms_m": float(np.sqrt(np.mean(t.lateral_offset ** 2))),
@@ -59,8 +65,13 @@ def main() -> None:
     ap.add_argument("--out", default="/tmp")
     ap.add_argument("--predict-with", default="plan", choices=("plan", "measured"),
                     help="how the NMPC predicts the state at delivery (NMPCSettings.predict_with)")
+    ap.add_argument("--no-delay-compensation", dest="delay_compensation", action="store_false",
+                    help="plan from the state sampled at t0, as the dissertation's NMPC source does "
+                         "(PredictX0=false), instead of the predicted delivery state "
+                         "(NMPCSettings.delay_compensation, on in every scheme)")
     a = ap.parse_args()
-    rows = [run(r, int(s), f"{a.out}/rig_reading_{r}_{s}.parquet", a.predict_with)
+    rows = [run(r, int(s), f"{a.out}/rig_reading_{r}_{s}_{a.predict_with}_{int(a.delay_compensation)}.parquet",
+                a.predict_with, a.delay_compensation)
             for r in a.readings.split(",") for s in a.seeds.split(",")]
     print(json.dumps(rows, indent=1))
 
