@@ -200,6 +200,39 @@ def test_a_directory_holds_one_study(tmp_path):
         run_study("ch3", tmp_path, participants=1, workers=1, trial_function=FAKE, progress=False)
 
 
+def test_a_directory_is_never_resumed_by_other_model_code(tmp_path, monkeypatch):
+    import sharedsteer.studies.runner as runner
+
+    first = run_study("ch2", tmp_path, participants=1, workers=1, trial_function=FAKE, progress=False)
+    # the same code resumes: every trial skipped
+    again = run_study("ch2", tmp_path, participants=1, workers=1, trial_function=FAKE, progress=False)
+    assert len(again.skipped) == len(first.completed) and again.completed == ()
+    # other code (another version, a changed default) must not add its trials to these
+    monkeypatch.setattr(runner, "model_fingerprint", lambda trial_function: "9.9.9+0123456789abcdef")
+    with pytest.raises(InputError, match=r"other sharedsteer code or data \(model 0\.1.*this code is "
+                                         r"9\.9\.9\+0123456789abcdef\).*another --out"):
+        run_study("ch2", tmp_path, participants=1, workers=1, trial_function=FAKE, progress=False)
+
+
+def test_tree_digest_follows_code_and_data_not_caches(tmp_path):
+    from sharedsteer.studies.runner import tree_digest
+
+    (tmp_path / "pkg" / "data").mkdir(parents=True)
+    (tmp_path / "pkg" / "m.py").write_text("K_NEAR = 10.0\n")
+    (tmp_path / "pkg" / "data" / "ch2.toml").write_text("speed = 10.0\n")
+    base = tree_digest(tmp_path / "pkg")
+    (tmp_path / "pkg" / "__pycache__").mkdir()
+    (tmp_path / "pkg" / "__pycache__" / "m.cpython-311.pyc").write_bytes(b"\x00" * 16)
+    (tmp_path / "pkg" / ".hidden.py").write_text("x = 1\n")
+    assert tree_digest(tmp_path / "pkg") == base  # caches and hidden files do not count
+    (tmp_path / "pkg" / "data" / "ch2.toml").write_text("speed = 12.0\n")
+    assert tree_digest(tmp_path / "pkg") != base  # a data file does
+    (tmp_path / "pkg" / "data" / "ch2.toml").write_text("speed = 10.0\n")
+    assert tree_digest(tmp_path / "pkg") == base
+    (tmp_path / "pkg" / "m.py").rename(tmp_path / "pkg" / "n.py")
+    assert tree_digest(tmp_path / "pkg") != base  # so does a file's name
+
+
 @pytest.mark.parametrize("kwargs, message", [
     ({"workers": 0}, "workers must be an integer >= 1"),
     ({"workers": 2, "scheduler": "tcp://127.0.0.1:1"}, "either workers"),

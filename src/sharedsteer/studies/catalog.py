@@ -199,12 +199,18 @@ def check_or_write_identity(conn: sqlite3.Connection, identity: Mapping[str, Any
     """Store what the directory holds; refuse to mix a different study into it.
 
     A rerun with the same identity resumes; any difference (study, seed, participants, the
-    definition itself) would put trials of two plans in one catalog, so it is an error.
+    definition itself, the ``model`` fingerprint of the code and data that ran the trials)
+    would put trials of two plans or two models in one catalog, so it is an error.
     """
     stored = read_identity(conn)
     wanted = json.loads(json.dumps(dict(identity)))
     if stored:
         diff = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
+        if "model" in diff:  # checked first: the same study run by other code would pass every other key
+            raise InputError(f"{study_dir} holds trials run by other sharedsteer code or data (model "
+                             f"{stored.get('model') or 'not recorded, an older version'}; this code is "
+                             f"{wanted.get('model')}): resuming would mix the results of two models; use "
+                             f"another --out, or resume with the code that started it")
         if diff:
             k = diff[0]
             raise InputError(f"{study_dir} already holds a different study ({k} is {stored.get(k)!r}, "

@@ -23,7 +23,10 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import hashlib
 import importlib
+import importlib.metadata
+import importlib.util
 import json
 import math
 import multiprocessing
@@ -529,7 +532,7 @@ def _run_trials(trials, out: Path, identity, n_workers: int, client, trial_funct
     if len(by_id) != len(specs):
         raise InputError("the plan has duplicate run ids; every trial needs its own run_id")
     with closing(catalog.connect(out, create=True)) as conn:
-        catalog.check_or_write_identity(conn, identity, out)
+        catalog.check_or_write_identity(conn, {**identity, "model": model_fingerprint(trial_function)}, out)
         catalog.add_plan(conn, specs, participant_rows(list(trials)))
         catalog.reset_interrupted(conn)
         _remove_stale_temporaries(out)
@@ -603,6 +606,73 @@ def _run_trials(trials, out: Path, identity, n_workers: int, client, trial_funct
     return StudyResult(study_dir=out, summary={}, planned=len(specs), completed=tuple(sorted(completed)),
                        failed=tuple(sorted(failed)), skipped=tuple(skipped),
                        results=tuple(sorted(results, key=lambda r: r["run_id"])))
+
+
+#: The package's own tree: its code and its data files (tracks, scenarios, published values).
+_PACKAGE_ROOT = Path(__file__).resolve().parents[1]
+_FINGERPRINTED = (".py", ".toml", ".json", ".csv", ".tir", ".dbc")
+
+
+def tree_digest(root: str | Path, suffixes: Sequence[str] = _FINGERPRINTED) -> str:
+    """SHA-256 (hex) of every file under ``root`` with one of ``suffixes``, by relative path.
+
+    Compiled caches (``__pycache__``) and hidden files are left out, so the digest changes when
+    and only when code or data a trial can read changes.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (d / "a.py").write_text("x = 1")
+    >>> before = tree_digest(d)
+    >>> _ = (d / "a.py").write_text("x = 2")
+    >>> tree_digest(d) == before
+    False
+    """
+    root = Path(root)
+    h = hashlib.sha256()
+    files = sorted(f for f in root.rglob("*") if f.is_file() and f.suffix in suffixes
+                   and "__pycache__" not in f.parts and not any(part.startswith(".") for part in f.relative_to(root).parts))
+    for f in files:
+        rel = f.relative_to(root).as_posix().encode()
+        data = f.read_bytes()
+        h.update(len(rel).to_bytes(8, "little") + rel + len(data).to_bytes(8, "little") + data)
+    return h.hexdigest()
+
+
+@lru_cache(maxsize=None)
+def model_fingerprint(trial_function: str = DEFAULT_TRIAL_FUNCTION) -> str:
+    """What produced a study's trials: the package version and a digest of its code and data,
+    plus the trial function's own file when it lies outside the package (16 hex digits each).
+
+    Stored in a study directory's identity (:func:`run_trials`): a directory whose completed
+    trials came from other code or data (another version, a changed default parameter) is never
+    resumed with this code, because its results would mix two models.
+
+    Parameters
+    ----------
+    trial_function : str
+        ``"package.module:function"`` of the trials.
+
+    Returns
+    -------
+    str
+        ``"<version>+<package digest>[+<trial module digest>]"``.
+    """
+    parts = [_package_version(), tree_digest(_PACKAGE_ROOT)[:16]]
+    module = trial_function.partition(":")[0]
+    spec = importlib.util.find_spec(module)
+    origin = Path(spec.origin).resolve() if spec is not None and spec.origin else None
+    if origin is not None and origin.is_file() and _PACKAGE_ROOT not in origin.parents:
+        parts.append(hashlib.sha256(origin.read_bytes()).hexdigest()[:16])
+    return "+".join(parts)
+
+
+def _package_version() -> str:
+    try:
+        return importlib.metadata.version("sharedsteer")
+    except importlib.metadata.PackageNotFoundError:  # run from a source tree without an install
+        return "0+unknown"
 
 
 def study_identity(definition: StudyDefinition, participants: int, seed: int, sessions: bool) -> dict[str, Any]:
