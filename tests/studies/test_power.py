@@ -111,6 +111,22 @@ def test_a_deterministic_difference_has_power_one_and_always_hit_vs_never_hit_to
         P.study_effects(pool.study, separated="wald")
 
 
+def test_separated_fail_mode_makes_no_likelihood_ratio_refits(rng, monkeypatch):
+    # the report offers LR tests beside the Wald ones for a separated fit; a caller that counts
+    # separated fits as failed (--separated fail) would discard them, so none may be computed
+    from sharedsteer.analysis.modelfit import ModelFit
+
+    pool = metric_pool({"coupled_low": 1.0, "manual": 3.0}, 4, 4, rng, hits={"manual": 1})
+    calls = []
+    original = ModelFit.likelihood_ratio
+    monkeypatch.setattr(ModelFit, "likelihood_ratio", lambda self, *a, **k: calls.append(a) or original(self, *a, **k))
+    failed = P.study_effects(pool.study, separated="fail")
+    assert calls == []
+    assert failed["Obstacle Hits, intended automation / Manual Driving: scheme"]["failed"] is True
+    tested = P.study_effects(pool.study, separated="lr")  # and the LR mode does refit
+    assert calls and tested["Obstacle Hits, intended automation / Manual Driving: scheme"]["lr"] is True
+
+
 def test_the_null_design_rejects_at_alpha(rng):
     # two groups drawn from one group's pool: the scheme has no effect by construction
     pool = metric_pool({"coupled_low": 2.0, "manual": 1.0}, 40, 3, rng)

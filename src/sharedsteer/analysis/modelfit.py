@@ -41,7 +41,7 @@ from scipy import stats as sps
 from sharedsteer.analysis.corrections import bonferroni, holm
 from sharedsteer.errors import InputError, require_columns, require_in
 
-__all__ = ["ModelFit", "likelihood_ratio_when_separated"]
+__all__ = ["ModelFit", "likelihood_ratio_when_separated", "likelihood_ratio_offered"]
 
 _SEPARATED_TEST: contextvars.ContextVar[str] = contextvars.ContextVar("separated_test", default="wald")
 
@@ -62,7 +62,10 @@ def likelihood_ratio_when_separated(enabled: bool = True) -> Iterator[None]:
     Parameters
     ----------
     enabled : bool, default True
-        False keeps the Wald tests inside the block too (a caller's switch).
+        False keeps the Wald tests inside the block too (a caller's switch), and tells callers
+        that offer likelihood-ratio tests beside the Wald ones (the study report) not to: the
+        caller has chosen to count a separated fit as failed, so the refits would be wasted
+        (:func:`likelihood_ratio_offered`).
 
     Yields
     ------
@@ -77,11 +80,32 @@ def likelihood_ratio_when_separated(enabled: bool = True) -> Iterator[None]:
     >>> _SEPARATED_TEST.get()
     'wald'
     """
-    token = _SEPARATED_TEST.set("lr" if enabled else "wald")
+    token = _SEPARATED_TEST.set("lr" if enabled else "wald only")
     try:
         yield
     finally:
         _SEPARATED_TEST.reset(token)
+
+
+def likelihood_ratio_offered() -> bool:
+    """Whether a separated fit's likelihood-ratio tests should be given beside its Wald tests.
+
+    True except inside ``likelihood_ratio_when_separated(False)``, where the caller counts a
+    separated fit as failed (``study power --separated fail``) and would discard them.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> likelihood_ratio_offered()
+    True
+    >>> with likelihood_ratio_when_separated(False):
+    ...     likelihood_ratio_offered()
+    False
+    """
+    return _SEPARATED_TEST.get() != "wald only"
 
 
 # --------------------------------------------------------------------------------------------

@@ -22,6 +22,7 @@ from scipy import stats as sps
 
 from sharedsteer.analysis import stats
 from sharedsteer.analysis.descriptive import Z95
+from sharedsteer.analysis.modelfit import likelihood_ratio_offered
 from sharedsteer.errors import InputError
 from sharedsteer.studies.report.labels import scheme_label
 from sharedsteer.studies.results import (CH2_BASELINE, CH2_METRICS, CH3_METRICS, CH3_SCHEMES, FAULTS, METRICS,
@@ -194,7 +195,7 @@ def fit_model(kind: str, data, response: str, factors: Sequence[str], *, title: 
                     row.update(df2_satterthwaite=v["df2"], p_satterthwaite=v["p"])
             # a separated cell makes its Wald test unable to reject (the estimate and its
             # standard error diverge together): the likelihood-ratio test is given beside it
-            lr = kind in ("glmm", "poisson") and bool(fit.extra.get("_separated"))
+            lr = kind in ("glmm", "poisson") and bool(fit.extra.get("_separated")) and likelihood_ratio_offered()
             if lr:
                 for row, v in zip(tests, fit.tests(method="lr").values()):
                     row.update(statistic_lr=v["statistic"], p_lr=v["p"])
