@@ -472,12 +472,15 @@ def test_stats_re_exports_the_split_modules():
     and regression: the same objects, so callers written before the split see no change."""
     from sharedsteer.analysis import corrections, glmm, lmm, modelfit, regression
 
-    homes = {"ModelFit": modelfit, "likelihood_ratio_when_separated": modelfit, "fit_glmm_binomial": glmm, "glmm_loglik": glmm, "fit_lmm": lmm, "lmm_run_effect": lmm,
-             "fit_poisson": regression, "anova_type3": regression, "holm": corrections, "bonferroni": corrections}
-    assert sorted(S.__all__) == sorted(homes)
+    homes = {"ModelFit": modelfit, "likelihood_ratio_when_separated": modelfit, "fit_glmm_binomial": glmm, "glmm_loglik": glmm, "fit_lmm": lmm,
+             "run_random_effect": modelfit, "fit_poisson": regression, "anova_type3": regression,
+             "holm": corrections, "bonferroni": corrections}
+    assert sorted(S.__all__) == sorted([*homes, "lmm_run_effect"])
     for name, module in homes.items():
         assert getattr(S, name) is getattr(module, name), name
         assert getattr(S, name).__module__ == module.__name__
+    # the name the run effect had while only the LMM had one: the same function
+    assert S.lmm_run_effect is lmm.lmm_run_effect is modelfit.run_random_effect
 
 
 # --- likelihood-ratio tests (the fallback for separated fits) ---------------------------------

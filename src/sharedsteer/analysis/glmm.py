@@ -21,8 +21,8 @@ import numpy as np
 import scipy
 from scipy import optimize, special
 
-from sharedsteer.analysis.modelfit import (ModelFit, _build_design, _group_index, _hessian, _numeric_column,
-                                           _separation_warnings)
+from sharedsteer.analysis.modelfit import (ModelFit, _build_design, _check_nested_name, _group_index, _hessian,
+                                           _nested_runs, _numeric_column, _run_index, _separation_warnings)
 from sharedsteer.errors import InputError
 
 __all__ = ["fit_glmm_binomial", "glmm_loglik", "MAX_QUADRATURE", "SIGMA_BOUNDARY", "FLAT_CURVATURE"]
@@ -70,6 +70,111 @@ class _GlmmObjective:
         eta_f = self._Xc @ np.asarray(beta, dtype=float)
         ll = glmm_loglik_kernel(eta_f, self._yc, self._nc, self._gc, float(sigma), self.u, self.z, self.logw)
         return float(ll + self.const)
+
+
+class _NestedGlmmObjective:
+    """Laplace log-likelihood of the logistic model with a random intercept per group and one
+    per run within it, for given (beta, s1, s2): ``lme4``'s ``(1 | group) + (1 | group:run)``.
+
+    With ``b_i = s1 u_i`` and ``c_ij = s2 v_ij`` (``u``, ``v`` standard normal) participant ``i``
+    contributes ``log integral exp(g_i(u, v)) du dv / (2 pi)^((1 + J_i) / 2)`` over its ``1 + J_i``
+    random effects, with
+
+    ``g_i(u, v) = sum_jk [y_ijk eta_ijk - n_ijk log(1 + exp(eta_ijk))] - u^2 / 2 - sum_j v_j^2 / 2``,
+    ``eta_ijk = x_ijk beta + s1 u + s2 v_j``.
+
+    Writing ``r_j = sum_k (y_ijk - n_ijk p_ijk)`` and ``w_j = sum_k n_ijk p_ijk (1 - p_ijk)`` for run
+    j, the gradient is ``(s1 sum_j r_j - u, s2 r_j - v_j)`` and the negative Hessian has arrow
+    structure: ``A = [[a, b'], [b, D]]``, ``a = 1 + s1^2 sum_j w_j``, ``b_j = s1 s2 w_j``,
+    ``D = diag(d_j)``, ``d_j = 1 + s2^2 w_j``. Eliminating the diagonal block, the Schur
+    complement is ``S = a - sum_j b_j^2 / d_j = 1 + s1^2 sum_j w_j / d_j`` (> 0), so
+
+    * ``log det A = sum_j log d_j + log S``;
+    * the Newton step ``A (du, dv) = (g_u, g_v)`` is ``du = (g_u - sum_j b_j g_vj / d_j) / S``,
+      ``dv_j = (g_vj - b_j du) / d_j``;
+
+    both in O(J_i) per participant, all participants at once with numpy. The Laplace
+    approximation is ``log L_i = g_i(u*, v*) - log det A(u*, v*) / 2`` at the conditional modes
+    (the ``(2 pi)^(d/2)`` of the Gaussian integral cancels the normal densities' constants); for
+    the logit (canonical) link the negative Hessian equals lme4's ``Z' W Z + I`` term by term, so
+    this is ``glmer(..., nAGQ = 1)``'s deviance. At ``s2 = 0`` every ``d_j = 1`` and ``v = 0``:
+    ``S = 1 + s1^2 sum_j w_j`` is the random-intercept curvature of :class:`_GlmmObjective`.
+    Rows with the same run and design row are collapsed to binomial counts (as there); the
+    conditional modes are kept between calls to warm-start the next Newton solve.
+    """
+
+    def __init__(self, X, y, trials, gidx, n_groups, ridx, run_group):
+        self.G, self.R = int(n_groups), int(len(run_group))
+        self.run_group = np.asarray(run_group, dtype=np.int64)
+        self.const = float(np.sum(special.gammaln(trials + 1) - special.gammaln(y + 1)
+                                  - special.gammaln(trials - y + 1)))
+        keys, inverse = np.unique(np.column_stack([np.asarray(ridx, dtype=float), X]), axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        self._Xc = np.ascontiguousarray(keys[:, 1:])
+        self._rc = keys[:, 0].astype(np.int64)
+        self._gc = self.run_group[self._rc]
+        self._yc = np.bincount(inverse, y, minlength=len(keys)).astype(float)
+        self._nc = np.bincount(inverse, trials, minlength=len(keys)).astype(float)
+        self.u = np.zeros(self.G)
+        self.v = np.zeros(self.R)
+
+    def _per_group(self, per_run):
+        return np.bincount(self.run_group, per_run, minlength=self.G)
+
+    def _g(self, eta_f, s1, s2, u, v):
+        """``g_i(u, v)`` of every participant, shape (G,)."""
+        eta = eta_f + s1 * u[self._gc] + s2 * v[self._rc]
+        run_ll = np.bincount(self._rc, self._yc * eta - self._nc * np.logaddexp(0.0, eta), minlength=self.R)
+        return self._per_group(run_ll - 0.5 * v**2) - 0.5 * u**2
+
+    def _derivatives(self, eta_f, s1, s2, u, v):
+        """Per-run residual sums ``r`` and weights ``w`` at (u, v)."""
+        mu = special.expit(eta_f + s1 * u[self._gc] + s2 * v[self._rc])
+        r = np.bincount(self._rc, self._yc - self._nc * mu, minlength=self.R)
+        w = np.bincount(self._rc, self._nc * mu * (1.0 - mu), minlength=self.R)
+        return r, w
+
+    def modes(self, beta, s1, s2):
+        """Conditional modes ``(u*, v*)`` at (beta, s1, s2) by Newton's method with step halving
+        per participant (``g_i`` is strictly concave), to a step below 1e-11."""
+        eta_f = self._Xc @ np.asarray(beta, dtype=float)
+        u = np.zeros(self.G) if s1 == 0.0 else self.u.copy()
+        v = np.zeros(self.R) if s2 == 0.0 else self.v.copy()
+        g = self._g(eta_f, s1, s2, u, v)
+        for _ in range(100):
+            r, w = self._derivatives(eta_f, s1, s2, u, v)
+            gu = s1 * self._per_group(r) - u
+            gv = s2 * r - v
+            d = 1.0 + s2 * s2 * w
+            b = s1 * s2 * w
+            S = 1.0 + s1 * s1 * self._per_group(w / d)
+            du = (gu - self._per_group(b * gv / d)) / S
+            dv = (gv - b * du[self.run_group]) / d
+            t = np.ones(self.G)
+            for _half in range(30):
+                u_new = u + t * du
+                v_new = v + t[self.run_group] * dv
+                g_new = self._g(eta_f, s1, s2, u_new, v_new)
+                bad = g_new < g - 1e-12 * (1.0 + np.abs(g))
+                if not bad.any():
+                    break
+                t[bad] *= 0.5
+            biggest = max(float(np.max(np.abs(t * du), initial=0.0)),
+                          float(np.max(np.abs(t[self.run_group] * dv), initial=0.0)))
+            u, v, g = u_new, v_new, g_new
+            if biggest < 1e-11:
+                break
+        return eta_f, u, v, g
+
+    def loglik(self, beta, s1, s2) -> float:
+        """Laplace log-likelihood at (beta, s1, s2); updates the warm-start modes."""
+        s1, s2 = float(s1), float(s2)
+        eta_f, u, v, g = self.modes(beta, s1, s2)
+        self.u, self.v = u, v
+        _r, w = self._derivatives(eta_f, s1, s2, u, v)
+        d = 1.0 + s2 * s2 * w
+        logdet = float(np.sum(np.log(d))) + float(np.sum(np.log1p(s1 * s1 * self._per_group(w / d))))
+        return float(np.sum(g)) - 0.5 * logdet + self.const
 
 
 def glmm_loglik(data, formula: str, group: str, params: Sequence[float], sigma: float, *,
@@ -156,10 +261,10 @@ def _check_quadrature(n_quadrature):
         raise InputError(f"n_quadrature must be an integer 1..{MAX_QUADRATURE} (1 = Laplace), got {n_quadrature!r}")
 
 
-def _glmm_inputs(data, formula, group, trials, levels, factors):
+def _glmm_inputs(data, formula, group, trials, levels, factors, nested=None):
     if not isinstance(group, str) or not group:
         raise InputError(f"group must name the participant column, got {group!r}")
-    extra = [group] + ([trials] if trials else [])
+    extra = [group] + ([trials] if trials else []) + ([nested] if nested else [])
     design = _build_design(data, formula, levels=levels, factors=factors, extra=extra)
     y = design.y
     if trials:
@@ -180,16 +285,19 @@ def _glmm_inputs(data, formula, group, trials, levels, factors):
 
 
 
-def _maximise(obj: _GlmmObjective, X: np.ndarray, y: np.ndarray, n: np.ndarray, *,
-              polish: bool = True) -> tuple[np.ndarray, bool]:
-    """Maximum of the GLMM log-likelihood ``obj`` over ``(beta, sigma)``: ``(x, converged)``.
+def _maximise(obj, X: np.ndarray, y: np.ndarray, n: np.ndarray, *,
+              polish: bool = True, n_sd: int = 1) -> tuple[np.ndarray, bool]:
+    """Maximum of the GLMM log-likelihood ``obj`` over ``(beta, sd_1..sd_n_sd)``: ``(x, converged)``.
 
-    A damped IRLS start (fixed-effects logistic fit), L-BFGS-B with central-difference
-    gradients, then (``polish``) Newton steps on the finite-difference Hessian, which move the
-    estimates by up to ~1e-4 and the log-likelihood by far less than a likelihood-ratio test
-    resolves: the refits of :class:`_ReducedGlmm` skip them (measured: 0.11 s instead of 0.3 s
-    per refit of a Chapter 2-sized model under load; starting them from the full fit projected
-    on the reduced design was slower still, the separated coordinates being far out).
+    ``obj.loglik(beta, *sds)`` is the approximate log-likelihood (:class:`_GlmmObjective`, one
+    SD; :class:`_NestedGlmmObjective`, the participant's and the run's). A damped IRLS start
+    (fixed-effects logistic fit, every SD 1), L-BFGS-B with central-difference gradients
+    (one-sided at an SD of 0), then (``polish``) Newton steps on the finite-difference Hessian
+    over the fixed effects and the SDs not at the boundary, which move the estimates by up to
+    ~1e-4 and the log-likelihood by far less than a likelihood-ratio test resolves: the refits
+    of :class:`_ReducedGlmm` skip them (measured: 0.11 s instead of 0.3 s per refit of a
+    Chapter 2-sized model under load; starting them from the full fit projected on the reduced
+    design was slower still, the separated coordinates being far out).
     """
     p = X.shape[1]
     # start from the fixed-effects logistic fit (a few IRLS steps, damped against separation)
@@ -201,10 +309,11 @@ def _maximise(obj: _GlmmObjective, X: np.ndarray, y: np.ndarray, n: np.ndarray, 
         beta0 = beta0 + np.clip(step, -5, 5)
         if np.max(np.abs(step)) < 1e-8:
             break
-    x0 = np.concatenate([beta0, [1.0]])
+    x0 = np.concatenate([beta0, np.ones(n_sd)])
+    sd_idx = range(p, p + n_sd)
 
     def negll(x):
-        return -obj.loglik(x[:p], max(float(x[p]), 0.0))
+        return -obj.loglik(x[:p], *(max(float(x[k]), 0.0) for k in sd_idx))
 
     def grad(x):
         g = np.empty_like(x)
@@ -214,14 +323,14 @@ def _maximise(obj: _GlmmObjective, X: np.ndarray, y: np.ndarray, n: np.ndarray, 
             hi = x.copy()
             hi[i] += h
             lo[i] -= h
-            if i == p and lo[i] < 0:  # one-sided at the sigma = 0 boundary
+            if i >= p and lo[i] < 0:  # one-sided at the sd = 0 boundary
                 lo[i] = x[i]
                 g[i] = (negll(hi) - negll(lo)) / h
                 continue
             g[i] = (negll(hi) - negll(lo)) / (2 * h)
         return g
 
-    bounds = [(None, None)] * p + [(0.0, None)]
+    bounds = [(None, None)] * p + [(0.0, None)] * n_sd
     with _scipy_blas_threads(1):
         res = optimize.minimize(negll, x0, jac=grad, method="L-BFGS-B", bounds=bounds,
                                 options={"maxiter": 2000, "ftol": 1e-15, "gtol": 1e-9, "maxcor": 30})
@@ -231,9 +340,10 @@ def _maximise(obj: _GlmmObjective, X: np.ndarray, y: np.ndarray, n: np.ndarray, 
     converged = bool(res.success)
     for _ in range(8 if polish else 0):
         h = 1e-4 * np.maximum(1.0, np.abs(x))
-        interior = x[p] >= SIGMA_BOUNDARY
-        h[p] = min(h[p], 0.1 * x[p]) if interior else h[p]
-        idx = np.arange(p + 1) if interior else np.arange(p)
+        interior = [k for k in sd_idx if x[k] >= SIGMA_BOUNDARY]
+        for k in interior:
+            h[k] = min(h[k], 0.1 * x[k])
+        idx = np.array(list(range(p)) + interior)
         H = _hessian(lambda v: negll(_put(x, idx, v)), x[idx], h[idx])
         gvec = grad(x)[idx]
         try:
@@ -241,8 +351,7 @@ def _maximise(obj: _GlmmObjective, X: np.ndarray, y: np.ndarray, n: np.ndarray, 
         except np.linalg.LinAlgError:
             break
         trial = _put(x, idx, x[idx] - step)
-        if trial[p] < 0:
-            trial[p] = 0.0
+        trial[p:] = np.maximum(trial[p:], 0.0)
         if negll(trial) <= negll(x) + 1e-12:
             x = trial
         else:
@@ -259,7 +368,8 @@ class _ReducedGlmm:
 
     ``self(X0)`` refits the model with design ``X0`` (the full design times a basis of the null
     space of a hypothesis ``L beta = 0``) and returns its maximum: the reduced model of
-    :meth:`ModelFit.likelihood_ratio`.
+    :meth:`ModelFit.likelihood_ratio`. With ``runs = (ridx, run_group)`` the refit is the
+    nested model (:class:`_NestedGlmmObjective`), the random effects of the full fit.
     """
 
     y: np.ndarray
@@ -267,19 +377,28 @@ class _ReducedGlmm:
     gidx: np.ndarray
     n_groups: int
     n_quadrature: int
+    runs: tuple[np.ndarray, np.ndarray] | None = None
 
     def __call__(self, X0: np.ndarray) -> float:
         X0 = np.ascontiguousarray(X0, dtype=float)
-        obj = _GlmmObjective(X0, self.y, self.trials, self.gidx, self.n_groups, self.n_quadrature)
-        x, _converged = _maximise(obj, X0, self.y, self.trials, polish=False)
+        obj = _objective(X0, self.y, self.trials, self.gidx, self.n_groups, self.n_quadrature, self.runs)
+        n_sd = 1 if self.runs is None else 2
+        x, _converged = _maximise(obj, X0, self.y, self.trials, polish=False, n_sd=n_sd)
         q = X0.shape[1]
-        return obj.loglik(x[:q], max(float(x[q]), 0.0))
+        return obj.loglik(x[:q], *np.maximum(x[q:], 0.0))
+
+
+def _objective(X, y, n, gidx, G, n_quadrature, runs):
+    if runs is None:
+        return _GlmmObjective(X, y, n, gidx, G, n_quadrature)
+    return _NestedGlmmObjective(X, y, n, gidx, G, *runs)
 
 
 def fit_glmm_binomial(data, formula: str, group: str, *, n_quadrature: int = 1,
                       trials: str | None = None, levels: Mapping[str, Sequence[Any]] | None = None,
-                      factors: Sequence[str] | None = None) -> ModelFit:
-    """Random-intercept logistic regression (binary logistic GLMM), as spec 2.2.6 and 3.2.8.
+                      factors: Sequence[str] | None = None, nested: str | None = None) -> ModelFit:
+    """Random-intercept logistic regression (binary logistic GLMM), as spec 2.2.6 and 3.2.8,
+    optionally with a random intercept per run within each group as well.
 
     ``logit P(y_ij = 1 | b_i) = x_ij beta + b_i``, ``b_i ~ N(0, sigma^2)``, fitted by maximum
     of the Laplace (``n_quadrature = 1``) or adaptive Gauss-Hermite (``n_quadrature > 1``)
@@ -287,6 +406,19 @@ def fit_glmm_binomial(data, formula: str, group: str, *, n_quadrature: int = 1,
     ``lme4::glmer(..., nAGQ = n_quadrature)``. Standard errors come from the finite-difference
     Hessian of the approximate log-likelihood over (beta, sigma) jointly, as ``lme4`` computes
     them by default.
+
+    With ``nested`` (or inside :func:`~sharedsteer.analysis.modelfit.run_random_effect`) the
+    model is ``logit P(y_ijk = 1 | b_i, c_ij) = x_ijk beta + b_i + c_ij``, ``b_i ~ N(0, s1^2)``
+    per group, ``c_ij ~ N(0, s2^2)`` per run j of group i, fitted by the Laplace approximation
+    over the joint random effects of each group (:class:`_NestedGlmmObjective`: the Hessian is
+    an arrow, so the log-determinant and the Newton steps of the conditional modes are closed
+    form) and maximised over (beta, s1 >= 0, s2 >= 0): the estimator of
+    ``lme4::glmer(y ~ x + (1 | group) + (1 | group:nested), family = binomial, nAGQ = 1)``.
+    Obstacles of one run share more than their participant (the driver's state, the road);
+    a factor constant within a run (Chapter 2's scheme) is then tested against the run-to-run
+    variation. An SD below :data:`SIGMA_BOUNDARY` makes the SEs conditional on it (a warning
+    says so); the likelihood-ratio refits (:meth:`ModelFit.likelihood_ratio`) keep both random
+    effects.
 
     Parameters
     ----------
@@ -297,24 +429,34 @@ def fit_glmm_binomial(data, formula: str, group: str, *, n_quadrature: int = 1,
     group : str
         Column identifying the cluster (participant) of the random intercept.
     n_quadrature : int, default 1
-        Quadrature nodes per cluster, 1..25 (1 = Laplace).
+        Quadrature nodes per cluster, 1..25 (1 = Laplace). Only 1 with ``nested`` (lme4 allows
+        adaptive quadrature only for a single scalar random effect).
     trials : str, optional
         Column with the number of trials when the response counts successes.
     levels : mapping, optional
         Factor -> level order (first = reference). Default: sorted levels.
     factors : sequence of str, optional
         Numeric columns to treat as factors.
+    nested : str, optional
+        Column of the run (a unit nested in the group; the same id in two groups names two
+        runs): adds the random intercept ``c_ij`` per run.
 
     Returns
     -------
     ModelFit
-        ``random_effects = {group: sigma^2}``; ``df_resid = n_obs - p`` (SPSS residual df).
+        ``random_effects = {group: sigma^2}`` (logit scale, squared); with ``nested``,
+        ``{group: s1^2, "<nested> within <group>": s2^2}`` (``"run within <group>"`` inside
+        the block), the SDs in ``extra["random_effects_sd"]`` and the number of runs in
+        ``extra["n_runs"]``; ``df_resid = n_obs - p`` (SPSS residual df).
 
     Raises
     ------
     InputError
         For fewer than two clusters, a response that is not 0/1 (or a count up to ``trials``),
-        a bad formula, factor, column or ``n_quadrature``.
+        a bad formula, factor, column or ``n_quadrature``; with ``nested``, ``n_quadrature > 1``,
+        or as many runs as observations (one row per run: a run intercept per observation,
+        which the binomial likelihood cannot tell from the fixed effects; lme4 refuses it
+        too, "number of levels of each grouping factor must be < number of observations").
 
     Examples
     --------
@@ -329,42 +471,70 @@ def fit_glmm_binomial(data, formula: str, group: str, *, n_quadrature: int = 1,
     True
     >>> sorted(fit.tests())
     ['x']
+
+    A random intercept per run of 10 rows as well (two runs per participant):
+
+    >>> d["run"] = np.arange(600) // 10 % 2
+    >>> runs = fit_glmm_binomial(d.astype(float), "y ~ x", "g", nested="run")
+    >>> sorted(runs.random_effects), runs.extra["n_runs"]
+    (['g', 'run within g'], 60)
     """
     _check_quadrature(n_quadrature)
-    design, y, n, gidx, G = _glmm_inputs(data, formula, group, trials, levels, factors)
+    _check_nested_name(nested)
+    design, y, n, gidx, G = _glmm_inputs(data, formula, group, trials, levels, factors, nested)
     if G < 2:
         raise InputError(f"group {group!r} has {G} level; a random intercept needs at least 2 clusters")
+    run_of, nested = _nested_runs(design, nested, "fit_glmm_binomial")
+    runs = None
+    if run_of is not None:
+        if n_quadrature != 1:
+            raise InputError(f"n_quadrature = {n_quadrature} with a run effect ({nested!r}): adaptive quadrature is "
+                             "defined for a single scalar random effect (as in lme4); use n_quadrature=1 (Laplace)")
+        runs = _run_index(gidx, run_of)
+        if len(runs[1]) >= len(y):
+            raise InputError(f"{len(runs[1])} runs ({nested!r} within {group!r}) for {len(y)} observations: a run "
+                             "intercept per observation is not identifiable in a binomial GLMM (lme4: the number of "
+                             "levels of each grouping factor must be < number of observations); fit without the run "
+                             "effect")
     X = design.X
     p = X.shape[1]
-    obj = _GlmmObjective(X, y, n, gidx, G, n_quadrature)
+    obj = _objective(X, y, n, gidx, G, n_quadrature, runs)
     notes = _separation_warnings(design, y, n if trials else None, "binomial")
     separated = bool(notes)
-    x, converged = _maximise(obj, X, y, n)
+    n_sd = 1 if runs is None else 2
+    x, converged = _maximise(obj, X, y, n, n_sd=n_sd)
 
     def negll(x):
-        return -obj.loglik(x[:p], max(float(x[p]), 0.0))
+        return -obj.loglik(x[:p], *(max(float(v), 0.0) for v in x[p:]))
 
-    sigma = float(max(x[p], 0.0))
+    x = np.concatenate([x[:p], np.maximum(x[p:], 0.0)])
+    sds = [float(v) for v in x[p:]]
+    names = [group] if runs is None else [group, f"{nested} within {group}"]
     h = 1e-4 * np.maximum(1.0, np.abs(x))
-    if sigma >= SIGMA_BOUNDARY:
-        h[p] = min(h[p], 0.1 * sigma)  # keep the sigma steps inside sigma >= 0
-        H = _hessian(negll, x, h)
-        cov = _covariance(H)[:p, :p]
-    else:
-        notes.append(f"random-intercept variance at the boundary (sigma = {sigma:.3g}); "
-                     "standard errors are conditional on it")
-        H = _hessian(lambda v: negll(np.concatenate([v, [sigma]])), x[:p], h[:p])
-        cov = _covariance(H)
+    interior = [p + k for k in range(n_sd) if sds[k] >= SIGMA_BOUNDARY]
+    for k in interior:
+        h[k] = min(h[k], 0.1 * x[k])  # keep the sd steps inside sd >= 0
+    for k in range(n_sd):
+        if sds[k] < SIGMA_BOUNDARY:
+            what = "random-intercept" if k == 0 else "run-intercept"
+            label = "sigma" if runs is None else f"sd of {names[k]}"
+            notes.append(f"{what} variance at the boundary ({label} = {sds[k]:.3g}); "
+                         "standard errors are conditional on it")
+    idx = np.array(list(range(p)) + interior)
+    H = _hessian(lambda v: negll(_put(x, idx, v)), x[idx], h[idx])
+    cov = _covariance(H)[:p, :p]
     cov = 0.5 * (cov + cov.T)
     loglik = -negll(x)
+    extra = {"method": "laplace" if n_quadrature == 1 else "adaptive_gauss_hermite",
+             "n_quadrature": int(n_quadrature), "random_effects_sd": dict(zip(names, sds)),
+             "_separated": separated, "_reduced_loglik": _ReducedGlmm(y, n, gidx, G, int(n_quadrature), runs)}
+    if runs is not None:
+        extra["n_runs"] = int(len(runs[1]))
     return ModelFit(
         kind="glmm_binomial", formula=formula, names=design.names, params=x[:p].copy(), cov=cov,
-        df_resid=float(len(y) - p), loglik=loglik, random_effects={group: sigma**2},
+        df_resid=float(len(y) - p), loglik=loglik, random_effects={k: sd**2 for k, sd in zip(names, sds)},
         n_obs=int(len(y)), n_groups=G, scale=1.0, converged=converged, warnings=tuple(notes),
-        design=design,
-        extra={"method": "laplace" if n_quadrature == 1 else "adaptive_gauss_hermite",
-               "n_quadrature": int(n_quadrature), "random_effects_sd": {group: sigma},
-               "_separated": separated, "_reduced_loglik": _ReducedGlmm(y, n, gidx, G, int(n_quadrature))},
+        design=design, extra=extra,
     )
 
 

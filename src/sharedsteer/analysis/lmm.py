@@ -8,72 +8,22 @@ participant, fitted by REML or ML in closed form up to the variance ratio.
 
 from __future__ import annotations
 
-import contextlib
-import contextvars
 import math
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from scipy import optimize
 
 from sharedsteer.analysis.glmm import _scipy_blas_threads
-from sharedsteer.analysis.modelfit import ModelFit, _build_design, _group_index
+from sharedsteer.analysis.modelfit import (ModelFit, _build_design, _check_nested_name, _group_index, _nested_runs,
+                                           _run_index, run_random_effect)
 from sharedsteer.errors import InputError
 
 __all__ = ["fit_lmm", "lmm_run_effect"]
 
-_RUNS: contextvars.ContextVar[Any] = contextvars.ContextVar("lmm_runs", default=None)
-
-
-@contextlib.contextmanager
-def lmm_run_effect(runs) -> Iterator[None]:
-    """Within the block, :func:`fit_lmm` adds a random intercept per run (nested in the group).
-
-    ``runs`` is a pandas Series giving the run of every row of the data frames the LMMs will be
-    fitted to, aligned on their index (the study's obstacle table, whose row selections keep its
-    index); a call of :func:`fit_lmm` with ``nested`` given, or outside the block, is unchanged.
-    Why a scoped setting: the study analysis selects the rows and columns of each model and calls
-    :func:`fit_lmm` itself, so the run column does not reach it; the power analysis sets this
-    around the analysis of a replicated study (``study power --run-effect``).
-
-    Parameters
-    ----------
-    runs : pandas.Series
-        The run id of every row of the data frames to be fitted, aligned on their index.
-
-    Yields
-    ------
-    None
-        Inside the block, :func:`fit_lmm` adds the run's random intercept.
-
-    Raises
-    ------
-    InputError
-        If ``runs`` is not a pandas Series.
-
-    Examples
-    --------
-    >>> import numpy as np, pandas as pd
-    >>> rng = np.random.default_rng(0)
-    >>> g, x = np.repeat(np.arange(8), 6), np.tile([0.0, 1.0], 24)
-    >>> d = pd.DataFrame({"y": 1.0 + 0.5 * x + rng.normal(0, 0.3, 8)[g] + rng.normal(0, 0.1, 48), "x": x, "g": g})
-    >>> with lmm_run_effect(pd.Series(np.repeat(np.arange(24), 2))):   # two rows per run
-    ...     fit = fit_lmm(d, "y ~ x", "g")
-    >>> sorted(fit.random_effects)
-    ['g', 'run within g']
-    >>> sorted(fit_lmm(d, "y ~ x", "g").random_effects)   # outside the block: unchanged
-    ['g']
-    """
-    # lazy: pandas costs 0.7 s at import (python -X importtime); only the frame helpers need it
-    import pandas as pd
-
-    if not isinstance(runs, pd.Series):
-        raise InputError(f"runs must be a pandas Series of run ids aligned on the data's index, got {type(runs).__name__}")
-    token = _RUNS.set(runs)
-    try:
-        yield
-    finally:
-        _RUNS.reset(token)
+lmm_run_effect = run_random_effect
+"""The name :func:`~sharedsteer.analysis.modelfit.run_random_effect` had while only the LMM had a
+run effect; the same function (it now reaches :func:`fit_glmm_binomial` too)."""
 
 
 def fit_lmm(data, formula: str, group: str, *, reml: bool = True,
@@ -104,7 +54,8 @@ def fit_lmm(data, formula: str, group: str, *, reml: bool = True,
         factor that varies between runs (the scheme of Chapter 2, one run per scheme), whose
         test otherwise treats the obstacles of a run as independent replicates. Its F tests
         need the Satterthwaite df (``tests(ddf="satterthwaite")``): the residual df ignores the
-        runs. Inside :func:`lmm_run_effect` the runs come from that block.
+        runs. Inside :func:`~sharedsteer.analysis.modelfit.run_random_effect` the runs come
+        from that block.
 
     Returns
     -------
@@ -133,11 +84,7 @@ def fit_lmm(data, formula: str, group: str, *, reml: bool = True,
     """
     if not isinstance(group, str) or not group:
         raise InputError(f"group must name the participant column, got {group!r}")
-    runs = None
-    if nested is None and _RUNS.get() is not None:
-        runs = _RUNS.get()
-    elif nested is not None and (not isinstance(nested, str) or not nested):
-        raise InputError(f"nested must name the run column, got {nested!r}")
+    _check_nested_name(nested)
     design = _build_design(data, formula, levels=levels, factors=factors,
                            extra=[group] + ([nested] if nested else []))
     gidx, groups = _group_index(design.frame[group])
@@ -146,15 +93,8 @@ def fit_lmm(data, formula: str, group: str, *, reml: bool = True,
     p = design.X.shape[1]
     if len(design.y) <= p:
         raise InputError(f"the LMM needs more observations ({len(design.y)}) than coefficients ({p})")
-    if nested is not None or runs is not None:
-        if runs is not None:
-            run_of = runs.reindex(design.frame.index)
-            if run_of.isna().any():
-                raise InputError(f"lmm_run_effect: the runs Series lacks {int(run_of.isna().sum())} rows of the data "
-                                 "(give the run of every row, aligned on the data's index)")
-            nested = "run"
-        else:
-            run_of = design.frame[nested]
+    run_of, nested = _nested_runs(design, nested, "fit_lmm")
+    if run_of is not None:
         return _fit_nested_model(design, formula, group, nested, gidx, len(groups), run_of, reml)
     fit = _fit_random_intercept(design.X, design.y, gidx, len(groups), reml)
     notes = []
@@ -335,13 +275,8 @@ def _fit_nested(prof: _NestedInterceptProfile) -> dict:
 
 def _fit_nested_model(design, formula, group, nested, gidx, G, run_of, reml) -> ModelFit:
     """:func:`fit_lmm` with a random intercept per run within each group."""
-    # lazy: pandas costs 0.7 s at import (python -X importtime); only the frame helpers need it
-    import pandas as pd
-
-    keys = pd.Series(list(zip(gidx.tolist(), pd.Series(run_of).astype(str).tolist())))
-    ridx, uniq = pd.factorize(keys, sort=True)
-    run_group = np.array([k[0] for k in uniq], dtype=np.int64)
-    prof = _NestedInterceptProfile(design.X, design.y, gidx, G, ridx.astype(np.int64), len(uniq), run_group, reml)
+    ridx, run_group = _run_index(gidx, run_of)
+    prof = _NestedInterceptProfile(design.X, design.y, gidx, G, ridx, len(run_group), run_group, reml)
     fit = _fit_nested(prof)
     notes = [f"The MLE may be on the boundary of the parameter space: {name} variance 0"
              for name, v in ((f"random-intercept ({group})", fit["var_b"]), (f"run ({nested})", fit["var_r"]))
@@ -352,7 +287,7 @@ def _fit_nested_model(design, formula, group, nested, gidx, G, run_of, reml) -> 
         df_resid=float(len(design.y) - p), loglik=fit["loglik"],
         random_effects={group: fit["var_b"], f"{nested} within {group}": fit["var_r"]},
         n_obs=int(len(design.y)), n_groups=G, scale=fit["scale"], converged=fit["converged"], warnings=tuple(notes),
-        design=design, extra={"method": "reml" if reml else "ml", "n_runs": int(len(uniq)), "_lmm": prof,
+        design=design, extra={"method": "reml" if reml else "ml", "n_runs": int(len(run_group)), "_lmm": prof,
                               "_theta": (fit["var_b"], fit["var_r"], fit["scale"]),
-                              "_blocks": (gidx, ridx.astype(np.int64))},
+                              "_blocks": (gidx, ridx)},
     )

@@ -41,9 +41,10 @@ from scipy import stats as sps
 from sharedsteer.analysis.corrections import bonferroni, holm
 from sharedsteer.errors import InputError, require_columns, require_in
 
-__all__ = ["ModelFit", "likelihood_ratio_when_separated"]
+__all__ = ["ModelFit", "likelihood_ratio_when_separated", "run_random_effect"]
 
 _SEPARATED_TEST: contextvars.ContextVar[str] = contextvars.ContextVar("separated_test", default="wald")
+_RUNS: contextvars.ContextVar[Any] = contextvars.ContextVar("run_effect_runs", default=None)
 
 
 @contextlib.contextmanager
@@ -82,6 +83,97 @@ def likelihood_ratio_when_separated(enabled: bool = True) -> Iterator[None]:
         yield
     finally:
         _SEPARATED_TEST.reset(token)
+
+
+@contextlib.contextmanager
+def run_random_effect(runs) -> Iterator[None]:
+    """Within the block, the mixed models add a random intercept per run (nested in the group).
+
+    Every call of :func:`sharedsteer.analysis.lmm.fit_lmm` and
+    :func:`sharedsteer.analysis.glmm.fit_glmm_binomial` inside the block fits the model with a
+    random intercept per run within the participant as well (their ``nested`` argument, the run
+    of each row taken from ``runs``): ``lme4``'s ``(1 | group) + (1 | group:run)``. ``runs`` is
+    a pandas Series giving the run of every row of the data frames the models will be fitted
+    to, aligned on their index (the study's obstacle table, whose row selections keep its
+    index); a call with ``nested`` given, or outside the block, is unchanged. Why a scoped
+    setting: the study analysis selects the rows and columns of each model and calls the fits
+    itself, so the run column does not reach them; the power analysis sets this around the
+    analysis of a replicated study (``study power --run-effect``). ``lmm_run_effect`` is the
+    same function under the name it had while only the LMM had a run effect.
+
+    Parameters
+    ----------
+    runs : pandas.Series
+        The run id of every row of the data frames to be fitted, aligned on their index.
+
+    Yields
+    ------
+    None
+        Inside the block, the LMM and GLMM fits add the run's random intercept.
+
+    Raises
+    ------
+    InputError
+        If ``runs`` is not a pandas Series.
+
+    Examples
+    --------
+    >>> import numpy as np, pandas as pd
+    >>> from sharedsteer.analysis.lmm import fit_lmm
+    >>> rng = np.random.default_rng(0)
+    >>> g, x = np.repeat(np.arange(8), 6), np.tile([0.0, 1.0], 24)
+    >>> d = pd.DataFrame({"y": 1.0 + 0.5 * x + rng.normal(0, 0.3, 8)[g] + rng.normal(0, 0.1, 48), "x": x, "g": g})
+    >>> with run_random_effect(pd.Series(np.repeat(np.arange(24), 2))):   # two rows per run
+    ...     fit = fit_lmm(d, "y ~ x", "g")
+    >>> sorted(fit.random_effects)
+    ['g', 'run within g']
+    >>> sorted(fit_lmm(d, "y ~ x", "g").random_effects)   # outside the block: unchanged
+    ['g']
+    """
+    # lazy: pandas costs 0.7 s at import (python -X importtime); only the frame helpers need it
+    import pandas as pd
+
+    if not isinstance(runs, pd.Series):
+        raise InputError(f"runs must be a pandas Series of run ids aligned on the data's index, got {type(runs).__name__}")
+    token = _RUNS.set(runs)
+    try:
+        yield
+    finally:
+        _RUNS.reset(token)
+
+
+def _nested_runs(design, nested, caller: str):
+    """The run of each row of ``design`` for a nested random intercept, and its name.
+
+    ``(None, None)`` without ``nested`` and outside :func:`run_random_effect`; ``nested`` names a
+    column of the design's frame; inside the block the runs come from it (named ``"run"``).
+    """
+    if nested is not None:
+        return design.frame[nested], nested
+    runs = _RUNS.get()
+    if runs is None:
+        return None, None
+    run_of = runs.reindex(design.frame.index)
+    if run_of.isna().any():
+        raise InputError(f"{caller} in run_random_effect: the runs Series lacks {int(run_of.isna().sum())} rows of "
+                         "the data (give the run of every row, aligned on the data's index)")
+    return run_of, "run"
+
+
+def _check_nested_name(nested) -> None:
+    if nested is not None and (not isinstance(nested, str) or not nested):
+        raise InputError(f"nested must name the run column, got {nested!r}")
+
+
+def _run_index(gidx: np.ndarray, run_of) -> tuple[np.ndarray, np.ndarray]:
+    """``(ridx, run_group)``: the index 0..R-1 of each row's run within its group (runs of
+    different groups are different even under the same id) and the group of each run."""
+    # lazy: pandas costs 0.7 s at import (python -X importtime); only the frame helpers need it
+    import pandas as pd
+
+    keys = pd.Series(list(zip(gidx.tolist(), pd.Series(run_of).astype(str).tolist())))
+    ridx, uniq = pd.factorize(keys, sort=True)
+    return ridx.astype(np.int64), np.array([k[0] for k in uniq], dtype=np.int64)
 
 
 # --------------------------------------------------------------------------------------------

@@ -9,12 +9,15 @@ keeps ``from sharedsteer.analysis.stats import ...`` working as before the split
 * :mod:`sharedsteer.analysis.modelfit` - :class:`ModelFit`, the fitted model every fit returns:
   Wald and likelihood-ratio tests of main effects and interactions, simple main effects,
   estimated marginal means, pairwise comparisons with their corrections, Satterthwaite
-  degrees of freedom; the design matrices (treatment coding, Type III contrasts).
+  degrees of freedom; the design matrices (treatment coding, Type III contrasts); the scoped
+  settings :func:`likelihood_ratio_when_separated` and :func:`run_random_effect`.
 * :mod:`sharedsteer.analysis.glmm` - :func:`fit_glmm_binomial`, the random-intercept logistic
-  GLMM of the hits (Laplace or adaptive Gauss-Hermite, the estimator of ``lme4::glmer``), and
+  GLMM of the hits (Laplace or adaptive Gauss-Hermite, the estimator of ``lme4::glmer``;
+  optionally with a random intercept per run within the participant, Laplace), and
   :func:`glmm_loglik`.
 * :mod:`sharedsteer.analysis.lmm` - :func:`fit_lmm`, the linear mixed model of the continuous
-  metrics (random intercept per participant, optionally one per run within it).
+  metrics (random intercept per participant, optionally one per run within it), and
+  ``lmm_run_effect``, the former name of :func:`run_random_effect`.
 * :mod:`sharedsteer.analysis.regression` - :func:`fit_poisson` (hit counts) and
   :func:`anova_type3` (survey ratings).
 
@@ -27,11 +30,12 @@ from __future__ import annotations
 # through this module (design matrices, the GLMM objective, the LMM profile, the BLAS guard)
 from sharedsteer.analysis.corrections import bonferroni, holm
 from sharedsteer.analysis.glmm import (FLAT_CURVATURE, MAX_QUADRATURE, SIGMA_BOUNDARY, _covariance,
-                                       _GlmmObjective, _scipy_blas_threads, fit_glmm_binomial, glmm_loglik)
+                                       _GlmmObjective, _NestedGlmmObjective, _scipy_blas_threads, fit_glmm_binomial,
+                                       glmm_loglik)
 from sharedsteer.analysis.lmm import (_fit_random_intercept, _NestedInterceptProfile, _RandomInterceptProfile,
                                       fit_lmm, lmm_run_effect)
-from sharedsteer.analysis.modelfit import (ModelFit, _build_design, _Design, _group_index, _hessian,
-                                           _separation_warnings, likelihood_ratio_when_separated)
+from sharedsteer.analysis.modelfit import (ModelFit, _build_design, _Design, _group_index, _hessian, _run_index,
+                                           _separation_warnings, likelihood_ratio_when_separated, run_random_effect)
 from sharedsteer.analysis.regression import anova_type3, fit_poisson
 
 __all__ = [
@@ -45,4 +49,5 @@ __all__ = [
     "glmm_loglik",
     "likelihood_ratio_when_separated",
     "lmm_run_effect",
+    "run_random_effect",
 ]

@@ -62,7 +62,7 @@ from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from sharedsteer.analysis.stats import likelihood_ratio_when_separated, lmm_run_effect
+from sharedsteer.analysis.stats import likelihood_ratio_when_separated, run_random_effect
 from sharedsteer.errors import InputError
 from sharedsteer.studies import catalog
 from sharedsteer.studies.catalog import trials_frame
@@ -84,9 +84,11 @@ SATTERTHWAITE = "[Satterthwaite df]"
 """Suffix of the LMM tests repeated with Satterthwaite denominator df (the correction offered
 where the residual df of the spec's analysis is anti-conservative)."""
 RUN_EFFECT = "[run effect, Satterthwaite df]"
-"""Suffix of the LMM tests repeated with a random intercept per run within each participant and
-Satterthwaite df (``run_effect``): the correction for obstacles of one run that share more than
-their participant, which makes the within-participant scheme tests of Chapter 2 anti-conservative."""
+"""Suffix of the mixed-model tests repeated with a random intercept per run within each
+participant (``run_effect``): the correction for obstacles of one run that share more than their
+participant, which makes the within-participant scheme tests of Chapter 2 anti-conservative. The
+LMM rows use Satterthwaite df; the hit GLMM rows (no df to correct) are Wald chi-square tests, or
+likelihood-ratio tests when the fit is separated, as in the first pass."""
 CHUNK = 25
 """Replications per unit of work (chosen: a few seconds of fits; the unit of resumption)."""
 _STREAM = {"power": 21, "null": 22}  # random streams apart from the protocol's (protocol.py)
@@ -282,8 +284,9 @@ def study_effects(study, *, separated: str = "lr", run_effect: bool = False) -> 
     scheme, lr}``: ``p`` the (adjusted, for pairwise comparisons) p value, None when the fit
     failed; ``scheme`` whether the test is about the scheme factor (its null holds in the null
     design); ``lr`` whether a separated fit was tested by likelihood ratio (``separated="lr"``;
-    with ``"fail"`` a separated fit is a failed fit). With ``run_effect`` the LMM term tests and
-    simple effects are repeated with a random intercept per run (suffix :data:`RUN_EFFECT`)."""
+    with ``"fail"`` a separated fit is a failed fit). With ``run_effect`` the term tests and
+    simple effects of the LMMs and of the hit GLMMs are repeated with a random intercept per run
+    (suffix :data:`RUN_EFFECT`)."""
     _check_separated(separated)
     out: dict[str, dict[str, Any]] = {}
     with warnings.catch_warnings(), likelihood_ratio_when_separated(separated == "lr"):
@@ -319,30 +322,42 @@ def study_effects(study, *, separated: str = "lr", run_effect: bool = False) -> 
         if not m.estimable:
             out[f"{m.title}: (model)"] = dict(base, kind="model", p=None, scheme=True)
     if run_effect:
-        out.update(_run_effect_tests(study))
+        out.update(_run_effect_tests(study, separated))
     return out
 
 
-def _run_effect_tests(study) -> dict[str, dict[str, Any]]:
-    """The LMM tests of ``analyse_study`` refitted with a random intercept per run (the run id of
-    each obstacle, :func:`sharedsteer.analysis.stats.lmm_run_effect`), Satterthwaite df."""
+def _run_effect_tests(study, separated: str = "lr") -> dict[str, dict[str, Any]]:
+    """The mixed-model tests of ``analyse_study`` refitted with a random intercept per run (the
+    run id of each obstacle, :func:`sharedsteer.analysis.stats.run_random_effect`): the LMMs
+    with Satterthwaite df, the hit GLMMs with Wald tests or, when separated and ``separated`` is
+    ``"lr"``, likelihood-ratio tests (a separated fit under ``"fail"`` is a failed fit, as in
+    the first pass). A model that is not estimable is left out: the first pass reports it."""
     obs = study.obstacles
-    # only the LMMs are read from this pass: without hits the hit models are not estimable at once
-    lmm_only = dataclasses.replace(study, obstacles=obs.assign(hit=np.nan))
-    with warnings.catch_warnings(), lmm_run_effect(obs["run_id"].astype(str)):
+    with (warnings.catch_warnings(), likelihood_ratio_when_separated(separated == "lr"),
+          run_random_effect(obs["run_id"].astype(str))):
         warnings.simplefilter("ignore")
-        models = analyse_study(lmm_only)
+        models = analyse_study(study)
     out: dict[str, dict[str, Any]] = {}
     for m in models:
-        if not m.tests or "p_satterthwaite" not in m.tests[0]:
-            continue  # not an LMM, or not estimable (its failure is reported by the first pass)
-        base = {"model": m.title, "failed": False, "reason": "", "lr": False}
+        if not m.estimable or " without " in m.title:
+            continue  # its failure is reported by the first pass (as is the supplementary test)
+        if "p_satterthwaite" in m.tests[0]:  # an LMM
+            base = {"model": m.title, "failed": False, "reason": "", "lr": False}
+            col = "p_satterthwaite"
+        elif m.model.startswith("GLMM"):
+            sep = [w for w in m.warnings if "separation" in w]
+            lr = bool(sep) and any(t.get("kind") == "lr" for t in m.tests)
+            failed = bool(sep) and not lr
+            base = {"model": m.title, "failed": failed, "reason": sep[0] if failed else "", "lr": lr}
+            col = "p"
+        else:
+            continue  # Poisson, ANOVA: no random effect to add
         for t in m.tests:
-            out[f"{m.title}: {t['term']} {RUN_EFFECT}"] = dict(base, kind="test", p=t["p_satterthwaite"],
+            out[f"{m.title}: {t['term']} {RUN_EFFECT}"] = dict(base, kind="test", p=None if base["failed"] else t[col],
                                                              scheme="scheme" in t["term"].split(":"))
         for e in m.simple_effects:
             out[f"{m.title}: {e['factor']} within {e['within']} = {e['level']} {RUN_EFFECT}"] = dict(
-                base, kind="simple_effect", p=e["p_satterthwaite"], scheme=e["factor"] == "scheme")
+                base, kind="simple_effect", p=None if base["failed"] else e[col], scheme=e["factor"] == "scheme")
     return out
 
 
