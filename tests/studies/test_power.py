@@ -289,3 +289,60 @@ def test_the_run_effect_makes_the_within_null_design_reject_at_alpha():
     assert plain["ci_low"] > 0.05 and row(rows, title)["anticonservative"], plain
     assert corrected["ci_low"] <= 0.05 <= corrected["ci_high"], corrected
     assert not row(rows, f"{title} {P.RUN_EFFECT}")["anticonservative"]
+
+
+def _ch2_hits_study(rng, *, empty_cell=None):
+    """A Chapter 2-shaped study (6 participants, one run per shared scheme, 12 obstacles per run
+    over the three faults) whose hits share a logit offset per run; ``empty_cell`` = (scheme,
+    fault) without hits (a separated fit)."""
+    from scipy import special
+
+    rows = []
+    for i in range(6):
+        b = rng.normal(0.0, 0.7)
+        for s in ("active_safety", "autopilot", "hsc"):
+            run = rng.normal(0.0, 0.9)
+            for k in range(12):
+                f = ("none", "human", "automation")[k % 3]
+                eta = -0.8 + 0.5 * (s == "hsc") + 0.4 * (f == "human") + b + run
+                hit = int(rng.random() < special.expit(eta)) if (s, f) != empty_cell else 0
+                rows.append({"run_id": f"P{i}-{s}", "participant": f"P{i}", "scheme": s, "fault": f,
+                             "obstacle_index": k, "hit": hit,
+                             "rms_lateral_deviation": 1.5 + b + run + rng.normal(0.0, 0.3), "approach_distance": np.nan})
+    return StudyData(Path("."), "ch2-like", 2, {}, pd.DataFrame(rows), None, None, {})
+
+
+def test_the_run_effect_refits_the_hit_glmm_with_a_random_intercept_per_run():
+    """``study_effects(..., run_effect=True)`` gives the hit GLMM's term tests and simple effects
+    with the suffix :data:`RUN_EFFECT`, their p values those of ``fit_glmm_binomial(...,
+    nested="run_id")`` fitted directly (Wald; likelihood ratio when separated, and a failure
+    under ``separated="fail"``), not those of the first pass."""
+    from sharedsteer.analysis.stats import fit_glmm_binomial, likelihood_ratio_when_separated
+    from sharedsteer.studies.results import FAULTS, shared_schemes
+
+    rng = np.random.default_rng(12)
+    title = "Obstacle Hits (shared conditions)"
+    for empty in (None, ("active_safety", "automation")):
+        study = _ch2_hits_study(rng, empty_cell=empty)
+        obs = study.obstacles
+        lv = {"scheme": shared_schemes(obs), "fault": list(FAULTS)}
+        with likelihood_ratio_when_separated():
+            direct = fit_glmm_binomial(obs, "hit ~ scheme * fault", "participant", nested="run_id", levels=lv)
+            want = {t: v["p"] for t, v in direct.tests().items()}
+            for lvl, v in direct.simple_effects("scheme", "fault").items():
+                want[f"scheme within fault = {lvl}"] = v["p"]
+            for lvl, v in direct.simple_effects("fault", "scheme").items():
+                want[f"fault within scheme = {lvl}"] = v["p"]
+        assert direct.extra["_separated"] == (empty is not None)
+        eff = P.study_effects(study, run_effect=True)
+        got = {k[len(title) + 2:-len(P.RUN_EFFECT) - 1]: v for k, v in eff.items()
+               if k.startswith(title) and k.endswith(P.RUN_EFFECT)}
+        assert sorted(got) == sorted(want) and len(want) == 9
+        for name, v in got.items():
+            assert v["p"] == pytest.approx(want[name], rel=1e-9, abs=1e-15), (empty, name)
+            assert not v["failed"] and v["lr"] == (empty is not None)
+            assert v["scheme"] == name.startswith("scheme")
+        assert eff[f"{title}: scheme"]["p"] != pytest.approx(got["scheme"]["p"], rel=1e-3)  # the first pass
+        assert f"RMS Lateral Deviation (shared conditions, obstacles not hit): scheme {P.RUN_EFFECT}" in eff
+    failed = P.study_effects(study, separated="fail", run_effect=True)[f"{title}: scheme {P.RUN_EFFECT}"]
+    assert failed["failed"] and failed["p"] is None and "separation" in failed["reason"]

@@ -69,8 +69,9 @@ def add_power(commands) -> None:
                    help="a separated GLMM or Poisson fit (a cell without or with only hits): test it by likelihood "
                         "ratio (lr) or count it as a failed fit (fail) (default: lr)")
     p.add_argument("--run-effect", action="store_true",
-                   help="also give the LMM tests with a random intercept per run within each participant and "
-                        "Satterthwaite df (the correction where obstacles of one run are correlated)")
+                   help="also give the LMM and hit GLMM tests with a random intercept per run within each "
+                        "participant (LMMs with Satterthwaite df; the correction where obstacles of one run are "
+                        "correlated)")
 
     add_executor_options(p)
     p.set_defaults(func=_power)

@@ -657,8 +657,9 @@ def run_power(definition: StudyDefinition | str | Path, out_dir: str | Path, *, 
         tests (counted per effect and size as ``likelihood_ratio``); ``"fail"``: such a fit is a
         failed fit, as with the spec's Wald tests alone.
     run_effect
-        Also give every LMM term test and simple effect with a random intercept per run within
-        each participant and Satterthwaite df (effects suffixed :data:`RUN_EFFECT`): the
+        Also give every LMM and hit GLMM term test and simple effect with a random intercept
+        per run within each participant (effects suffixed :data:`RUN_EFFECT`; the LMMs with
+        Satterthwaite df, the GLMMs with Wald or, when separated, likelihood-ratio tests): the
         correction for the run-level correlation that makes the Chapter 2 scheme tests
         anti-conservative in the null design.
 
