@@ -118,9 +118,9 @@ def test_nested_glmm_agrees_with_lme4_glmer(rng, tmp_path, require_executable):
     log-likelihood to 1e-6; lme4 fitted with tight tolerances (PIRLS 1e-12, bobyqa rhoend 1e-12)
     gives fixed effects and both SDs to 1e-4 relative, the log-likelihood to 1e-3 (and ours not
     below it), the SEs to 1e-3 relative (both from finite-difference Hessians). With lme4's
-    default PIRLS tolerance its log-likelihood comes out ~1e-3 low on such data. Measured on a
-    Chapter 2-sized set (11 x 15 x 10): log-likelihood at the same point 1.7e-8 apart, fits 2e-8,
-    fixed effects 1e-6 relative, SDs 4e-8, SEs 5e-5."""
+    default PIRLS tolerance its log-likelihood comes out ~1e-3 low on such data. Measured here:
+    log-likelihood at the same point 5e-8 apart, fits 5e-8, fixed effects 2e-5 relative, SDs
+    3e-7, SEs 9e-5."""
     rscript = require_executable("Rscript", "apt-get install --no-install-recommends r-base-core r-cran-lme4")
     if subprocess.run([rscript, "-e", "library(lme4)"], capture_output=True).returncode != 0:
         pytest.skip("R package lme4 not installed; install it with: apt-get install --no-install-recommends r-cran-lme4")
@@ -199,8 +199,10 @@ def test_one_obstacle_per_run_is_refused_as_lme4_does():
     """One row per run makes the run intercept an observation-level effect: for a 0/1 response
     it only rescales the logit of that row, which the fixed effects and the participant's
     intercept already do (marginally ``expit(eta / sqrt(1 + c s2^2))``, approximately), so
-    the fit would trade s2 against them; lme4 refuses it ("number of levels of each grouping
-    factor must be < number of observations"), and so does this fit."""
+    the fit would trade s2 against them (measured, docs/statistics.md: the Laplace likelihood
+    profiled over s2 dips and rises again at large s2 with threefold coefficients, an artefact);
+    lme4 refuses it ("number of levels of each grouping factor must be < number of
+    observations"), and so does this fit."""
     rng = np.random.default_rng(3)
     data = hits_in_runs(rng, participants=6, runs=6, per_run=1)
     data["run"] = [f"R{i}" for i in range(len(data))]

@@ -1,10 +1,13 @@
 """The binary logistic GLMM of the obstacle hits (spec 2.2.6, 3.2.8): random-intercept logistic
-regression fitted by Laplace or adaptive Gauss-Hermite quadrature.
+regression fitted by Laplace or adaptive Gauss-Hermite quadrature, optionally with a random
+intercept per run within the participant (Laplace).
 
 :func:`fit_glmm_binomial` maximises the Laplace or adaptive Gauss-Hermite approximation of the
 marginal likelihood (the estimator of R ``lme4::glmer`` with ``nAGQ = n_quadrature``; statsmodels
 has no frequentist GLMM, hence this implementation); :func:`glmm_loglik` evaluates it at given
-values. The likelihood's inner loop is compiled (:mod:`sharedsteer.analysis._glmm_kernel`).
+values. The random-intercept likelihood's inner loop is compiled
+(:mod:`sharedsteer.analysis._glmm_kernel`); the nested model's (:class:`_NestedGlmmObjective`,
+``lme4``'s ``(1 | group) + (1 | group:run)``) is numpy, closed form per participant.
 """
 
 from __future__ import annotations
