@@ -36,9 +36,9 @@ class TwoPointParams:
     near_distance: float = param(6.0, "m", "chosen near Salvucci & Gray 2004 (about 8 m ahead, REFERENCES.md s.2): 6 m tracked evasion paths best in the Chapter 2 tuning runs", positive=True)
     far_time: float = param(1.5, "s", "chosen: far point preview time; 0.9 s in Salvucci & Gray puts it almost on the near point at 10 m/s", positive=True)
     far_distance_min: float = param(15.0, "m", "chosen: keeps the far point beyond the near point at low speed", positive=True)
-    k_far: float = param(5.0, "-", "chosen (published 20, other units): gain on the far-point angle rate", nonnegative=True)
+    k_far: float = param(5.0, "-", "chosen by hand (published 20, other units), then checked on every calibrated value of both manual conditions at k_near 10 (benchmarks/calibrate_driver.py --chapters 2,3 --participants 3 --seeds 0,1,2 --grid two_point.k_far=...: 3.5 / 5 / 7 scored 0.525 / 0.209 / 0.243, docs/virtual-studies.md), so kept: gain on the far-point angle rate", nonnegative=True)
     k_near: float = param(10.0, "-", "calibrated on every calibrated value of both manual conditions with the driver's evidence gain and latency fixed (benchmarks/calibrate_driver.py --chapters 2,3 --participants 3 --seeds 0,1,2 --grid two_point.k_near=...: 7.5 / 10 / 15 / 20 scored 1.215 / 0.209 / 0.472 / 4.816, docs/virtual-studies.md); before, 15 chosen by hand on an earlier wheel; Salvucci & Gray 2004 publish 9 in their units: gain on the near-point angle rate", nonnegative=True)
-    k_integral: float = param(4.0, "1/s", "chosen (published 10): gain on the near-point angle", nonnegative=True)
+    k_integral: float = param(4.0, "1/s", "chosen by hand (published 10), then checked like k_far (--grid two_point.k_integral=...: 2 / 4 / 6 scored 0.229 / 0.209 / 0.330), so kept: gain on the near-point angle", nonnegative=True)
     max_setpoint: float = param(math.radians(450.0), "rad", "chosen: lock-to-lock limit of a 900 degree wheel", positive=True)
 
     def __post_init__(self):
