@@ -34,6 +34,25 @@ MAX_QUADRATURE = 25  # lme4 allows up to 25 nodes for a single scalar random eff
 SIGMA_BOUNDARY = 1e-2  # logit-scale SD below which SEs are conditional on sigma (a near-singular fit)
 
 
+def _binomial_constant(y, trials) -> float:
+    """``sum log C(n, y)``: the part of the binomial log-likelihood free of the parameters."""
+    return float(np.sum(special.gammaln(trials + 1) - special.gammaln(y + 1) - special.gammaln(trials - y + 1)))
+
+
+def _collapse(cluster, X, y, trials):
+    """Rows with the same cluster index and design row summed into one binomial count.
+
+    They enter the likelihood only through their summed successes and trials
+    (``y eta - n log(1 + exp(eta))`` is linear in y and n). Returns ``(X, cluster, y, trials)``
+    of the collapsed rows (cluster as int64).
+    """
+    keys, inverse = np.unique(np.column_stack([np.asarray(cluster, dtype=float), X]), axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    return (np.ascontiguousarray(keys[:, 1:]), keys[:, 0].astype(np.int64),
+            np.bincount(inverse, y, minlength=len(keys)).astype(float),
+            np.bincount(inverse, trials, minlength=len(keys)).astype(float))
+
+
 class _GlmmObjective:
     """Marginal log-likelihood of a random-intercept logistic model for given (beta, sigma).
 
@@ -53,17 +72,9 @@ class _GlmmObjective:
         self.z = z
         self.logw = np.log(w) + 0.5 * z**2  # adds back the node weight removed from exp(g)
         self.u = np.zeros(n_groups)
-        self.const = float(np.sum(special.gammaln(trials + 1) - special.gammaln(y + 1)
-                                  - special.gammaln(trials - y + 1)))
-        # rows with the same cluster and design row enter the likelihood only through their
-        # summed successes and trials (y eta - n log(1 + exp(eta)) is linear in y and n), so the
-        # compiled kernel runs on the collapsed rows: 99 instead of 990 for Chapter 2
-        keys, inverse = np.unique(np.column_stack([gidx.astype(float), X]), axis=0, return_inverse=True)
-        inverse = inverse.ravel()
-        self._Xc = np.ascontiguousarray(keys[:, 1:])
-        self._gc = keys[:, 0].astype(np.int64)
-        self._yc = np.bincount(inverse, y, minlength=len(keys)).astype(float)
-        self._nc = np.bincount(inverse, trials, minlength=len(keys)).astype(float)
+        self.const = _binomial_constant(y, trials)
+        # the compiled kernel runs on the collapsed rows: 99 instead of 990 for Chapter 2
+        self._Xc, self._gc, self._yc, self._nc = _collapse(gidx, X, y, trials)
 
     def loglik(self, beta, sigma) -> float:
         """Log-likelihood at (beta, sigma); updates the warm-start modes ``self.u``."""
@@ -109,15 +120,9 @@ class _NestedGlmmObjective:
     def __init__(self, X, y, trials, gidx, n_groups, ridx, run_group):
         self.G, self.R = int(n_groups), int(len(run_group))
         self.run_group = np.asarray(run_group, dtype=np.int64)
-        self.const = float(np.sum(special.gammaln(trials + 1) - special.gammaln(y + 1)
-                                  - special.gammaln(trials - y + 1)))
-        keys, inverse = np.unique(np.column_stack([np.asarray(ridx, dtype=float), X]), axis=0, return_inverse=True)
-        inverse = inverse.ravel()
-        self._Xc = np.ascontiguousarray(keys[:, 1:])
-        self._rc = keys[:, 0].astype(np.int64)
+        self.const = _binomial_constant(y, trials)
+        self._Xc, self._rc, self._yc, self._nc = _collapse(ridx, X, y, trials)
         self._gc = self.run_group[self._rc]
-        self._yc = np.bincount(inverse, y, minlength=len(keys)).astype(float)
-        self._nc = np.bincount(inverse, trials, minlength=len(keys)).astype(float)
         self.u = np.zeros(self.G)
         self.v = np.zeros(self.R)
 

@@ -25,7 +25,6 @@ import ctypes
 import dataclasses
 import hashlib
 import importlib
-import importlib.metadata
 import importlib.util
 import json
 import math
@@ -44,6 +43,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping, Sequence
 
+from sharedsteer import __version__ as PACKAGE_VERSION
 from sharedsteer.errors import InputError
 from sharedsteer.sim.log import TEMP_SUFFIX
 from sharedsteer.studies import catalog, logcheck
@@ -631,12 +631,11 @@ def tree_digest(root: str | Path, suffixes: Sequence[str] = _FINGERPRINTED) -> s
     """
     root = Path(root)
     h = hashlib.sha256()
-    files = sorted(f for f in root.rglob("*") if f.is_file() and f.suffix in suffixes
-                   and "__pycache__" not in f.parts and not any(part.startswith(".") for part in f.relative_to(root).parts))
-    for f in files:
-        rel = f.relative_to(root).as_posix().encode()
-        data = f.read_bytes()
-        h.update(len(rel).to_bytes(8, "little") + rel + len(data).to_bytes(8, "little") + data)
+    for rel in sorted(f.relative_to(root) for f in root.rglob("*") if f.is_file() and f.suffix in suffixes):
+        if "__pycache__" in rel.parts or any(part.startswith(".") for part in rel.parts):
+            continue
+        name, data = rel.as_posix().encode(), (root / rel).read_bytes()
+        h.update(len(name).to_bytes(8, "little") + name + len(data).to_bytes(8, "little") + data)
     return h.hexdigest()
 
 
@@ -659,20 +658,13 @@ def model_fingerprint(trial_function: str = DEFAULT_TRIAL_FUNCTION) -> str:
     str
         ``"<version>+<package digest>[+<trial module digest>]"``.
     """
-    parts = [_package_version(), tree_digest(_PACKAGE_ROOT)[:16]]
+    parts = [PACKAGE_VERSION, tree_digest(_PACKAGE_ROOT)[:16]]
     module = trial_function.partition(":")[0]
     spec = importlib.util.find_spec(module)
     origin = Path(spec.origin).resolve() if spec is not None and spec.origin else None
     if origin is not None and origin.is_file() and _PACKAGE_ROOT not in origin.parents:
         parts.append(hashlib.sha256(origin.read_bytes()).hexdigest()[:16])
     return "+".join(parts)
-
-
-def _package_version() -> str:
-    try:
-        return importlib.metadata.version("sharedsteer")
-    except importlib.metadata.PackageNotFoundError:  # run from a source tree without an install
-        return "0+unknown"
 
 
 def study_identity(definition: StudyDefinition, participants: int, seed: int, sessions: bool) -> dict[str, Any]:
