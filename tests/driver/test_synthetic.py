@@ -380,6 +380,25 @@ def test_the_steering_law_keeps_its_target_while_the_arm_is_held_back():
     assert nxt.driver_setpoint > sps_held[-1]
 
 
+def test_a_wheel_pushed_past_what_the_vehicle_can_answer_drags_the_hands_within_their_strength():
+    # at 60 km/h the driver's own setpoint stops at the steady 1 g wheel angle (about 1.8 rad);
+    # a wheel pushed to 6 rad and back (as a saturated automation does) must not stretch the arm
+    # beyond max_arm_torque: |K_H (theta_H - theta_S)| <= 35 N m at every step
+    p = DriverParams(reaction_sigma=1e-6)
+    d = _driver(p, state=DriverState(trust=0.0))
+    v = 60 / 3.6
+    worst, beyond = 0.0, 0
+    for k in range(300):
+        t = k * 0.01
+        wheel = 6.0 * math.sin(math.pi * t / 1.5)        # 0 -> 6 rad -> 0 -> -6 rad in 3 s
+        a = d.act(_obs(t, 100.0 + v * t, speed=v, steering_angle=wheel,
+                       steering_rate=6.0 * math.pi / 1.5 * math.cos(math.pi * t / 1.5), felt_torque=-30.0 * math.sin(math.pi * t / 1.5)))
+        worst = max(worst, abs(a.arm_stiffness * (a.driver_setpoint - wheel)))
+        beyond += abs(a.driver_setpoint) > 2.5
+    assert worst <= p.max_arm_torque * (1 + 1e-9)
+    assert beyond > 0                                    # it was dragged past its own bound
+
+
 def test_a_driver_that_switched_the_automation_on_itself_goes_along_with_its_torque():
     # trust 0: a push is normally held against; after the driver's own button press that hands
     # the wheel back to the automation it is followed

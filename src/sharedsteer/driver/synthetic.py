@@ -679,5 +679,16 @@ class SyntheticDriver:
         else:
             k_h, b_h = arm_impedance(s.held_load)
         gain = 1.0 + s.co_contraction * (p.co_contraction_gain - 1.0)
+        # strength last: the arm holds at most max_arm_torque against the wheel. Where the
+        # wheel has been pushed past the bounds above (beyond what the vehicle can answer, or
+        # faster than the hands move) it drags the hands along instead of stretching the arm
+        # beyond its strength (before, a wheel pushed past `reach` met K_H |theta_H - theta_S|
+        # of up to 60 N m). Dragged hands move with the wheel: their rate is the wheel's, so
+        # the arm's damping does not act on the jump (at a regrasp of a spinning wheel the jump
+        # over one step is several rad)
+        lead = p.max_arm_torque / (k_h * gain)
+        held = min(max(s.setpoint, obs.steering_angle - lead), obs.steering_angle + lead)
+        if held != s.setpoint:
+            rate, s.setpoint = obs.steering_rate, held
         s.arm = (k_h * gain, b_h * gain)
         return DriverAction(s.setpoint, rate, k_h * gain, b_h * gain, button)
