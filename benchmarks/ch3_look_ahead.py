@@ -1,0 +1,119 @@
+"""Driverless check of 3.2.3's look-ahead: "3 m was selected as it demonstrated the best tracking".
+
+For each look-ahead distance, the Chapter 3 automation (pure pursuit of the front axle on the
+shipped pilot path) evades the first obstacle of the Chapter 3 run with nobody at the wheel, in
+two plants:
+
+* ``rig``: the scheme's wheel (``--scheme``, default Coupled High: K_A 18.46 N m/rad on the
+  simulator rig's motor, back-EMF, PWM hold and 66 N m limit; the road wheels follow the wheel
+  through the steering ratio), as in the virtual studies;
+* ``ideal_servo``: the road wheels follow the command through an ideal servo limited to
+  ``--servo-rate`` rad/s (``automation.closed_loop.run_evasion``), no wheel at all.
+
+It reports the tracking error of the vehicle's lateral offset against the path over the evasion
+(RMS and largest, m), the peak excursion (m, the path's is 4.70 m), and for the rig the peak
+wheel angle and rate. Nothing here looks at hits, torques of drivers or any published number of
+3.3. Prints JSON.
+
+    .venv/bin/python benchmarks/ch3_look_ahead.py --look-ahead 2,3,4,6,8
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+SPEED = 60 / 3.6  # m/s (3.2.2)
+
+
+def _tracking(station, offset, start, path, lane):
+    """RMS and largest |offset - path| over the path's length from ``start``, and the peak excursion."""
+    m = (station >= start) & (station <= start + path.length)
+    err = offset[m] - (path.offset_at(station[m] - start) + lane)
+    return float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err))), float(np.max(offset[m]) - lane)
+
+
+def rig(look_ahead: float, scheme: str, seed: int, folder: str) -> dict:
+    import sharedsteer.scenarios.run as scenario_run
+    from sharedsteer.automation.pure_pursuit import EvasionPath
+
+    original = scenario_run.PurePursuitParams
+
+    class Patched:  # build_run reads the name from scenario_run's namespace
+        @staticmethod
+        def for_vehicle(name="d_class_sedan", **kw):
+            return original.for_vehicle(name, **{**kw, "look_ahead": look_ahead})
+
+    scenario_run.PurePursuitParams = Patched
+    out = str(Path(folder, f"rig_{scheme}_{look_ahead}_{seed}.parquet"))
+    try:
+        r = scenario_run.build_run("ch3", scheme=scheme, seed=seed, driver="none", out=out)
+        # the patch must have reached the run (an import change once made such a patch a no-op)
+        assert r.components["automation"].controller.params.look_ahead == look_ahead
+        road = r.components["automation"].controller.road
+        r.run()
+    finally:
+        scenario_run.PurePursuitParams = original
+    t = pq.read_table(out).to_pandas()
+    evading = t[t.scheme_state == "evasion"]
+    start = float(evading.station.iloc[0])
+    rms, worst, excursion = _tracking(t.station.to_numpy(), t.lateral_offset.to_numpy(), start,
+                                      EvasionPath.shipped(), float(road.ego_offset))
+    return {"plant": "rig", "scheme": scheme, "look_ahead_m": look_ahead, "seed": seed,
+            "tracking_error_rms_m": rms, "tracking_error_max_m": worst, "peak_excursion_m": excursion,
+            "peak_wheel_angle_deg": float(np.degrees(np.max(np.abs(t.steering_angle)))),
+            "peak_wheel_rate_deg_s": float(np.degrees(np.max(np.abs(t.steering_rate)))),
+            "peak_setpoint_deg": float(np.degrees(np.max(np.abs(t.automation_setpoint))))}
+
+
+def ideal_servo(look_ahead: float, servo_rate: float) -> dict:
+    from sharedsteer.automation.closed_loop import run_evasion
+    from sharedsteer.automation.pure_pursuit import EvasionController, EvasionPath, PurePursuitParams
+    from sharedsteer.road.obstacles import place_ellipse
+    from sharedsteer.road.tracks import chapter3_road
+
+    road = chapter3_road()
+    ctl = EvasionController(road, PurePursuitParams.for_vehicle(look_ahead=look_ahead))
+    # a car-sized obstacle that stops in the lane 1 s ahead after 30 m (3.2.2, 3.2.6)
+    obstacle = place_ellipse(road.centerline, 100.0 + 30.0 + SPEED + 4.0, road.ego_offset, 2.3, 0.9)
+    res = run_evasion(ctl, 100.0, 8.0, [obstacle], servo_rate=servo_rate,
+                      perceived=lambda t, world: list(world) if t >= 30.0 / SPEED else [])
+    i0 = int(np.searchsorted(res.time, res.events[0][0]))
+    station, offset = np.asarray(res.station), np.asarray(res.lateral_offset)
+    rms, worst, excursion = _tracking(station, offset, float(station[i0]), EvasionPath.shipped(),
+                                      float(road.ego_offset))
+    return {"plant": "ideal_servo", "servo_rate_rad_s": servo_rate, "look_ahead_m": look_ahead,
+            "tracking_error_rms_m": rms, "tracking_error_max_m": worst, "peak_excursion_m": excursion}
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--look-ahead", default="2,3,4,6,8", help="look-ahead distances (m), comma-separated")
+    ap.add_argument("--scheme", default="coupled_high", help="the rig's scheme (K_A): coupled_high or coupled_low")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--servo-rate", default="1,100", help="ideal servo road-wheel rate limits (rad/s)")
+    a = ap.parse_args(argv)
+    distances = [float(v) for v in a.look_ahead.split(",")]
+    rows = []
+    with tempfile.TemporaryDirectory() as folder:
+        for ld in distances:
+            rows.append(rig(ld, a.scheme, a.seed, folder))
+            for rate in (float(v) for v in a.servo_rate.split(",")):
+                rows.append(ideal_servo(ld, rate))
+    best = {}
+    for r in rows:
+        key = r["plant"] if r["plant"] == "rig" else f"ideal_servo_{r['servo_rate_rad_s']:g}"
+        if key not in best or r["tracking_error_rms_m"] < best[key]["tracking_error_rms_m"]:
+            best[key] = r
+    print(json.dumps({"rows": rows, "best_look_ahead_m": {k: v["look_ahead_m"] for k, v in best.items()},
+                      "spec_look_ahead_m": 3.0}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
