@@ -242,6 +242,30 @@ def test_dask_and_the_local_pool_give_identical_results_and_fits_resume(two_grou
     assert again.data["power"] == local.data["power"] and chunk.exists()
 
 
+def test_finished_fits_are_reused_only_for_their_own_pool_and_code(two_groups, tmp_path):
+    # the same --out with another --pool must fit again (not mix two pools in one estimate), and
+    # a chunk fitted by other code is refitted; the pool's digest and the code are in power.json
+    from sharedsteer.studies.runner import run_study
+
+    pools = [run_study(two_groups, tmp_path / f"pool{k}", participants=8, seed=k, workers=1, trial_function=FAKE,
+                       progress=False).study_dir for k in (1, 2)]
+    opts = dict(sizes=[3], replications=4, alpha=0.05, seed=0, workers=1, progress=False)
+    first = P.run_power(two_groups, tmp_path / "out", pool_dir=pools[0], **opts)
+    second = P.run_power(two_groups, tmp_path / "out", pool_dir=pools[1], **opts)
+    alone = P.run_power(two_groups, tmp_path / "alone", pool_dir=pools[1], **opts)
+    assert first.data["pool"]["digest"] != second.data["pool"]["digest"]
+    assert second.data["power"] == alone.data["power"] and second.data["power"] != first.data["power"]
+    chunks = sorted((tmp_path / "out" / "fits").glob("*.json"))
+    assert {json.loads(c.read_text())["pool"] for c in chunks} == {second.data["pool"]["digest"]}
+    # a chunk of other code (here: marked so) is refitted, an identical one is read back
+    c = json.loads(chunks[0].read_text())
+    c["code"], c["results"] = "0.0.0+other", [{} for _ in c["results"]]
+    chunks[0].write_text(json.dumps(c))
+    again = P.run_power(two_groups, tmp_path / "out", pool_dir=pools[1], **opts)
+    assert again.data["power"] == alone.data["power"] and again.data["code"] == alone.data["code"]
+    assert json.loads(chunks[0].read_text())["code"] == alone.data["code"]
+
+
 def test_the_documented_user_design_runs_with_its_null_design(tmp_path):
     # the worked example of docs/studies.md (adaptive HSC against HSC), read from the docs
     text = (Path(__file__).parents[2] / "docs" / "studies.md").read_text()

@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import hashlib
 import json
 import math
 import multiprocessing
@@ -70,7 +71,8 @@ from sharedsteer.studies.power_report import write_power_outputs
 from sharedsteer.studies.protocol import Condition, StudyDefinition, derive_seed, load_study
 from sharedsteer.studies.report import analyse_study
 from sharedsteer.studies.results import load_study as load_study_dir
-from sharedsteer.studies.runner import DEFAULT_TRIAL_FUNCTION, _progress, connect_scheduler, run_study
+from sharedsteer.studies.runner import (DEFAULT_TRIAL_FUNCTION, _progress, connect_scheduler, model_fingerprint,
+                                       run_study)
 
 __all__ = ["RUN_EFFECT", "SEPARATED", "PowerResult", "Pool", "parse_sizes", "run_power", "pool_strata", "draw_study", "study_effects",
            "replicate_effects",
@@ -398,6 +400,23 @@ def _load_pool(pool_dir: str, design: str) -> Pool:
     return Pool(study, design, strata, excluded)
 
 
+def pool_digest(pool: Pool) -> str:
+    """SHA-256 (hex, 16 digits) of what a replicated study can draw from ``pool``: every obstacle
+    row of its complete participants and the strata they are drawn by.
+
+    A finished chunk of fits is reused only for the pool it was drawn from (:func:`run_power`):
+    a rerun with another ``--pool``, or with a pool that has since gained or changed
+    participants, fits again instead of mixing two pools in one power estimate.
+    """
+    import pandas as pd
+
+    obs = pool.study.obstacles
+    h = hashlib.sha256(pd.util.hash_pandas_object(obs.reset_index(drop=True), index=True).to_numpy().tobytes())
+    h.update(",".join(map(str, obs.columns)).encode())
+    h.update(json.dumps(sorted([[str(g), str(f), list(ids)] for (g, f), ids in pool.strata.items()])).encode())
+    return h.hexdigest()[:16]
+
+
 def _replicate_rng(seed: int, design: str, size: int, rep: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), _STREAM[design], int(size), int(rep)]))
 
@@ -686,13 +705,14 @@ def run_power(definition: StudyDefinition | str | Path, out_dir: str | Path, *, 
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     kinds = ["power"] + (["null"] if null else [])
+    code = model_fingerprint(trial_function)  # the fits' code: a finished chunk of other code is refitted
     exec_kw = dict(workers=workers, scheduler=scheduler, trial_function=trial_function,
                    scheduler_timeout=scheduler_timeout)
     pool_info: dict[str, Any]
     if fresh:
         chunks = _run_fresh(d, out, sizes, replications, seed, kinds, nscheme, groups, progress, exec_kw,
                             separated=separated, run_effect=run_effect)
-        pool_info = {"dir": None, "participants": None}
+        pool_info = {"dir": None, "digest": None, "participants": None}
     else:
         failed_trials = 0
         if pool_dir is None:
@@ -705,20 +725,21 @@ def run_power(definition: StudyDefinition | str | Path, out_dir: str | Path, *, 
             _check_pool_dir(pool_dir, d)
         pool = _load_pool(str(pool_dir), d.design)
         _load_pool.cache_clear()  # workers read the finished pool themselves
-        pool_info = {"dir": str(pool_dir), "participants": sum(len(v) for v in pool.strata.values()),
+        digest = pool_digest(pool)
+        pool_info = {"dir": str(pool_dir), "digest": digest, "participants": sum(len(v) for v in pool.strata.values()),
                      "per_group": (sum(len(v) for v in pool.strata.values()) // groups) if d.design == "between" else None,
                      "strata": {f"{g or 'all'}/{f or '-'}": len(ids) for (g, f), ids in pool.strata.items()},
                      "excluded_incomplete": list(pool.excluded), "failed_trials": failed_trials}
         chunks = _run_fits(out, str(pool_dir), d.design, sizes, replications, seed, kinds, nscheme,
                            workers, scheduler, scheduler_timeout, progress, separated=separated,
-                           run_effect=run_effect)
+                           run_effect=run_effect, pool=digest, code=code)
     summary = power_summary(chunks, kinds, sizes, replications, alpha)
     data = {
         "study": d.name, "chapter": d.chapter, "design": d.design, "seed": int(seed), "alpha": float(alpha),
         "replications": int(replications), "sizes": list(sizes),
         "size_unit": "participants per group" if d.design == "between" else "participants",
         "method": "fresh" if fresh else "resample", "pool": pool_info, "separated_fits": separated,
-        "run_effect": bool(run_effect),
+        "run_effect": bool(run_effect), "code": code,
         "null_design": None if not null else (
             {"kind": "two groups of one scheme", "scheme": nscheme} if d.design == "between"
             else {"kind": "scheme labels of each participant's shared runs permuted"}),
@@ -743,7 +764,9 @@ def _check_pool_dir(pool_dir: Path, d: StudyDefinition) -> None:
 
 def _run_fits(out: Path, pool_dir: str, design: str, sizes, replications, seed, kinds, nscheme, workers,
               scheduler, scheduler_timeout, progress, *, separated: str = "lr",
-              run_effect: bool = False) -> dict[str, dict]:
+              run_effect: bool = False, pool: str = "", code: str = "") -> dict[str, dict]:
+    # a finished chunk is reused only when everything it depends on is the same: the draws (seed,
+    # null scheme), the tests (separated, run effect), the pool it drew from and the code that fitted it
     fits = out / "fits"
     fits.mkdir(exist_ok=True)
     done: dict[str, dict] = {}
@@ -755,7 +778,8 @@ def _run_fits(out: Path, pool_dir: str, design: str, sizes, replications, seed, 
             try:
                 c = json.loads(path.read_text())
                 if (c.get("seed") == seed and c.get("null_scheme") == nscheme and c.get("separated") == separated
-                        and bool(c.get("run_effect")) == bool(run_effect)):
+                        and bool(c.get("run_effect")) == bool(run_effect) and c.get("pool") == pool
+                        and c.get("code") == code):
                     done[cid] = c
                     continue
             except json.JSONDecodeError:
@@ -772,6 +796,7 @@ def _run_fits(out: Path, pool_dir: str, design: str, sizes, replications, seed, 
             t = by_id[res["id"]]
             c = {"kind": t["kind"], "size": t["size"], "reps": t["reps"], "seed": t["seed"],
                  "null_scheme": t["null_scheme"], "separated": t["separated"], "run_effect": t["run_effect"],
+                 "pool": pool, "code": code,
                  "results": res["results"],
                  "failures": res["failures"], "lr": res["lr"]}
             tmp = fits / f"{t['id']}.json.tmp"
