@@ -241,6 +241,22 @@ def test_driver_setpoint_torque_and_lag_through_the_interaction_inverse():
     assert row["peak_driver_torque"] == pytest.approx(np.abs(sim["driver_torque"]).max(), rel=0.08)
 
 
+def test_peak_automation_torque_is_the_largest_logged_torque_in_the_window_with_intended_automation():
+    # two obstacles, 100 m apart, windows split at 100 m: a -4 N m pulse before, +2.5 N m after
+    t = np.arange(0.0, 16.0, 0.01)
+    x = 12.5 * t
+    tau = -4.0 * np.exp(-((x - 50.0) / 5.0) ** 2) + 2.5 * np.exp(-((x - 150.0) / 5.0) ** 2)
+    run = {"time": t, "x": x, "y": np.zeros_like(t), "automation_torque": tau}
+    obstacles = [CircleObstacle(60.0, 3.0, 0.5), CircleObstacle(160.0, 3.0, 0.5)]
+    rows = M.obstacle_metrics(run, (np.array([0.0, 300.0]), np.zeros(2)), obstacles)["obstacles"]
+    assert [r["peak_automation_torque"] for r in rows] == pytest.approx([4.0, 2.5], abs=1e-3)
+    manual = M.obstacle_metrics(run, (np.array([0.0, 300.0]), np.zeros(2)), obstacles, automation_behavior="manual")
+    assert [r["peak_automation_torque"] for r in manual["obstacles"]] == [None, None]  # no automation acts
+    del run["automation_torque"]
+    assert M.obstacle_metrics(run, (np.array([0.0, 300.0]), np.zeros(2)), obstacles)["obstacles"][0][
+        "peak_automation_torque"] is None  # not logged: not measured
+
+
 def test_bad_inputs_give_clear_errors():
     run = straight_run(3.0)
     with pytest.raises(InputError, match="missing column 'y'"):

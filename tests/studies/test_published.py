@@ -20,6 +20,7 @@ ISSUE_METRICS = {  # issue 14, Deliver 4
     3: {"hit_rate", "peak_excursion", "excursion_time", "take_over_time", "peak_steering_angle",
         "peak_driver_setpoint", "peak_driver_torque", "driver_lag"},
 }
+STATED_BESIDE = {3: {"peak_automation_torque"}}  # numbers the spec states about its data outside 3.3
 
 
 def _cond(chapter, schemes, levels):
@@ -37,7 +38,7 @@ def _value(chapter, metric, schemes, levels):
 def test_every_metric_of_the_issue_is_published_or_declared_unpublished(chapter):
     pub = load_published(chapter)
     named = {v.metric for v in pub.values} | {u.metric for u in pub.unpublished}
-    assert named == ISSUE_METRICS[chapter]
+    assert named == ISSUE_METRICS[chapter] | STATED_BESIDE.get(chapter, set())
     assert {u.metric for u in pub.unpublished} == ({"take_over_time"} if chapter == 3 else set())
 
 
@@ -63,6 +64,9 @@ def test_chapter_3_has_every_scheme_of_each_metric():
         assert {v.condition.schemes[0] for v in pub.values if v.condition.levels == (b,)} == set(CH3[1:])
     for v in pub.values:
         assert v.role == ("calibrated" if v.condition.schemes == ("manual",) else "predicted")
+    # 3.2.5: the mean peak automation torque of Coupled Low, the load of Fig. 3.4 and of the arm fit
+    from sharedsteer.models.arm import TABLE_3_1_LOAD_TORQUE
+    assert _value(3, "peak_automation_torque", "coupled_low", "intended").value == TABLE_3_1_LOAD_TORQUE["coupled_low"]
 
 
 @pytest.mark.parametrize("chapter", [2, 3])

@@ -12,6 +12,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from contextlib import closing
 from pathlib import Path
 
 import pyarrow as pa
@@ -206,6 +207,16 @@ def test_a_catalog_without_fingerprints_is_checked_for_structure_and_upgraded(tm
     res = run_study("ch2", tmp_path, participants=1, workers=1, sessions=False, trial_function=FAKE, progress=False)
     assert res.completed == ("P01-T02",)
     assert catalog.read_table(tmp_path, "trials").set_index("run_id").loc["P01-T02", "log_rows"] == 10
+
+
+def test_a_catalog_without_a_later_metric_column_reads_it_as_missing_and_is_upgraded(tmp_path):
+    run_study("ch3", tmp_path, participants=4, workers=1, sessions=False, trial_function=FAKE, progress=False)
+    with sqlite3.connect(tmp_path / "study.sqlite") as conn:  # as written before the column existed
+        conn.execute("ALTER TABLE obstacles DROP COLUMN peak_automation_torque")
+    frame = catalog.obstacles_frame(tmp_path)
+    assert len(frame) > 0 and frame["peak_automation_torque"].isna().all()
+    with closing(catalog.connect(tmp_path, create=True)) as conn:  # the next run adds it back
+        assert "peak_automation_torque" in {r[1] for r in conn.execute("PRAGMA table_info(obstacles)")}
 
 
 # --------------------------------------------------------------------------------------------

@@ -19,6 +19,7 @@ from sharedsteer.studies.validate import (TOLERANCE, DifferenceCheck, Estimate, 
 CH3_SCHEMES = ("manual", "coupled_low", "coupled_high", "decoupled")
 CH3_METRICS = ("peak_excursion", "excursion_time", "peak_steering_angle", "peak_driver_setpoint",
                "peak_driver_torque", "driver_lag")
+CH3_DESCRIPTIVE = ("peak_automation_torque",)  # 3.2.5, beside the analysed metrics
 SI = {"deg": math.pi / 180.0}  # printed unit -> SI factor of the obstacles.csv columns
 PER_SCHEME = 16  # participants per Chapter 3 group, 8 intended obstacles each (spec 3.2.6)
 
@@ -49,7 +50,7 @@ def make_exact_ch3(d, *, scale=None):
                 row = {"run_id": f"{participant}-{k}", "participant": participant, "scheme": scheme,
                        "obstacle_index": k, "hit": int(hit), "automation_behavior": main_level,
                        "take_over_time": np.nan if scheme == "manual" else 1.0}
-                for metric in CH3_METRICS:
+                for metric in (*CH3_METRICS, *CH3_DESCRIPTIVE):
                     v = pub.find(metric, Condition("automation_behavior", (scheme,), (main_level,)))
                     row[metric] = (np.nan if v is None else
                                    v.value * SI.get(v.unit, 1.0) * jitter * scale.get((scheme, metric), 1.0))
@@ -60,7 +61,7 @@ def make_exact_ch3(d, *, scale=None):
             h = pub.find("hit_rate", Condition("automation_behavior", (scheme,), (behavior,))).hits
             rows.append({"run_id": f"{participant}-fault", "participant": participant, "scheme": scheme,
                          "obstacle_index": 0, "hit": int(i % (PER_SCHEME // 2) < h),
-                         "automation_behavior": behavior, **{m: np.nan for m in (*CH3_METRICS, "take_over_time")}})
+                         "automation_behavior": behavior, **{m: np.nan for m in (*CH3_METRICS, *CH3_DESCRIPTIVE, "take_over_time")}})
     return _finish(d, 3, rows)
 
 
@@ -69,8 +70,9 @@ def test_a_study_that_reproduces_every_published_number_passes_every_check(tmp_p
     s = res.summary()
     assert (s["directions_reproduced"], s["directions_total"], s["directions_not_computed"]) == (27, 27, 0)
     assert (s["descriptive_directions_reproduced"], s["descriptive_directions_total"]) == (5, 5)
-    # 33 values: 6 of Manual Driving calibrated; of the 27 predicted, Decoupled's 0/128 has no relative difference
-    assert (s["predicted_within"], s["predicted_total"], s["predicted_published_zero"]) == (26, 26, 1)
+    # 34 values: 6 of Manual Driving calibrated; of the 28 predicted (with 3.2.5's Coupled Low
+    # automation torque), Decoupled's 0/128 has no relative difference
+    assert (s["predicted_within"], s["predicted_total"], s["predicted_published_zero"]) == (27, 27, 1)
     assert (s["calibrated_within"], s["calibrated_total"]) == (6, 6)
     for v in res.values:
         assert v.virtual.mean == pytest.approx(v.published.value, rel=1e-9, abs=0.051)  # hit % printed to 0.1
@@ -87,7 +89,7 @@ def test_a_reversed_direction_and_a_missed_magnitude_are_counted(tmp_path):
     res = validate_study(make_exact_ch3(tmp_path / "ch3", scale={("coupled_high", "peak_driver_torque"): 0.4}))
     s = res.summary()
     assert (s["directions_reproduced"], s["directions_total"]) == (24, 27)
-    assert (s["predicted_within"], s["predicted_total"]) == (25, 26)
+    assert (s["predicted_within"], s["predicted_total"]) == (26, 27)
     assert s["by_metric"]["peak_driver_torque"] == {"predicted_within": 2, "predicted_total": 3,
                                                     "directions_reproduced": 1, "directions_total": 4}
     failed = {(d.published.larger.schemes[0], d.published.smaller.schemes[0])

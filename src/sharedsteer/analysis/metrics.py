@@ -98,7 +98,7 @@ EXPANSIONS = ("semi_axes", "any_heading", "aligned", "footprint")
 _METRICS_BY_BEHAVIOR = {
     "intended": {"approach_distance", "rms_lateral_deviation", "peak_excursion", "excursion_time",
                  "take_over_time", "peak_steering_angle", "peak_driver_setpoint",
-                 "peak_driver_torque", "driver_lag"},
+                 "peak_driver_torque", "driver_lag", "peak_automation_torque"},
     "manual": {"approach_distance", "rms_lateral_deviation", "peak_excursion",
                "peak_steering_angle", "peak_driver_setpoint", "peak_driver_torque", "driver_lag"},
     "idle": set(),
@@ -699,8 +699,8 @@ def obstacle_metrics(trajectory: Mapping[str, Any], centerline: Any, obstacles: 
     ----------
     trajectory : mapping or pandas.DataFrame
         Columns ``time`` (s, increasing), ``x``, ``y`` (m); optional ``steering_angle``,
-        ``automation_setpoint`` (rad), ``automation_engaged``, ``take_over_request``, ``button``
-        (0/1). Sampled evenly (the spec logs at 100 Hz) when the driver setpoint is estimated.
+        ``automation_setpoint`` (rad), ``automation_torque`` (N m, at the wheel after the motor limit),
+        ``automation_engaged``, ``take_over_request``, ``button`` (0/1). Sampled evenly (the spec logs at 100 Hz) when the driver setpoint is estimated.
     centerline : Centerline or (x, y) arrays of ordered points (m)
         The road centerline; Chapter 2 deviations are measured from it.
     obstacles : sequence of CircleObstacle or EllipseObstacle
@@ -734,7 +734,9 @@ def obstacle_metrics(trajectory: Mapping[str, Any], centerline: Any, obstacles: 
         (``{time, station, x, y}`` or None), ``approach_distance``, ``rms_lateral_deviation``,
         ``peak_excursion`` (m), ``excursion_time``, ``take_over_time`` (s),
         ``peak_steering_angle``, ``peak_driver_setpoint`` (rad), ``peak_driver_torque`` (N m),
-        ``driver_lag`` (s); None where a metric does not apply or cannot be measured.
+        ``driver_lag`` (s), ``peak_automation_torque`` (N m: the largest ``|automation_torque|``
+        in the obstacle's window, intended automation only; 3.2.5 reads the arm impedances off
+        its mean over participants); None where a metric does not apply or cannot be measured.
 
     Raises
     ------
@@ -764,6 +766,7 @@ def obstacle_metrics(trajectory: Mapping[str, Any], centerline: Any, obstacles: 
     y = _column(trajectory, "y", n)
     theta_s = _column(trajectory, "steering_angle", n, required=False)
     theta_a = _column(trajectory, "automation_setpoint", n, required=False)
+    tau_a = _column(trajectory, "automation_torque", n, required=False)
     engaged = _column(trajectory, "automation_engaged", n, required=False)
     tor = _column(trajectory, "take_over_request", n, required=False)
     button = _column(trajectory, "button", n, required=False)
@@ -818,7 +821,7 @@ def obstacle_metrics(trajectory: Mapping[str, Any], centerline: Any, obstacles: 
         metrics: dict[str, Any] = dict.fromkeys(
             ["approach_distance", "rms_lateral_deviation", "peak_excursion", "excursion_time",
              "take_over_time", "peak_steering_angle", "peak_driver_setpoint", "peak_driver_torque",
-             "driver_lag"])
+             "driver_lag", "peak_automation_torque"])
         if not hit:  # spec 2.2.5: only for obstacles not hit
             metrics["approach_distance"] = approach_distance(pts, s_o)
             metrics["rms_lateral_deviation"] = rms_lateral_deviation(pts, offset, threshold=deviation_threshold)
@@ -830,6 +833,8 @@ def obstacle_metrics(trajectory: Mapping[str, Any], centerline: Any, obstacles: 
                     t[w], engaged[w], tor[w], None if button is None else button[w])
             if theta_s is not None:
                 metrics["peak_steering_angle"] = float(np.max(direction * theta_s[w]))
+            if tau_a is not None:
+                metrics["peak_automation_torque"] = float(np.max(np.abs(tau_a[w])))
             if driver is not None:
                 metrics["peak_driver_setpoint"] = float(np.max(direction * driver["driver_setpoint"][w]))
                 metrics["peak_driver_torque"] = float(np.max(np.abs(driver["driver_torque"][w])))

@@ -26,7 +26,7 @@ STATUSES = ("pending", "running", "completed", "failed")
 
 OBSTACLE_METRICS = ("rms_lateral_deviation", "approach_distance", "peak_excursion", "excursion_time",
                     "take_over_time", "peak_steering_angle", "peak_driver_setpoint", "peak_driver_torque",
-                    "driver_lag")
+                    "driver_lag", "peak_automation_torque")
 """Per-obstacle metric columns (spec 2.2.5, 3.2.7; SI units: m, s, rad, N m); NULL where a
 metric does not apply."""
 
@@ -89,6 +89,7 @@ CREATE TABLE IF NOT EXISTS obstacles (
     peak_driver_setpoint REAL,
     peak_driver_torque REAL,
     driver_lag REAL,
+    peak_automation_torque REAL,
     extra TEXT,
     PRIMARY KEY (run_id, obstacle_index)
 );
@@ -154,7 +155,8 @@ def _require_catalog_tables(conn: sqlite3.Connection, path: Path) -> None:
 
 
 # columns added after the first release; a catalog written before gets them on its next run
-_ADDED_COLUMNS = {"trials": (("log_rows", "INTEGER"), ("log_size", "INTEGER"), ("log_sha256", "TEXT"))}
+_ADDED_COLUMNS = {"trials": (("log_rows", "INTEGER"), ("log_size", "INTEGER"), ("log_sha256", "TEXT")),
+                  "obstacles": (("peak_automation_torque", "REAL"),)}
 
 
 def _add_missing_columns(conn: sqlite3.Connection) -> None:
@@ -429,11 +431,13 @@ def obstacles_frame(study_dir: str | Path):
     import pandas as pd
 
     with closing(connect(study_dir)) as conn:
+        # a catalog written before a metric column was added reads it as NULL
+        have = {row[1] for row in conn.execute("PRAGMA table_info(obstacles)")}
         return pd.read_sql_query(
             "SELECT o.run_id, t.participant, p.group_name AS \"group\", t.trial_order, t.kind, t.scheme, "
             "t.condition, t.repetition, o.obstacle_index, o.fault, "
             "COALESCE(o.automation_behavior, t.automation_behavior) AS automation_behavior, o.hit, "
-            + ", ".join(f"o.{m}" for m in OBSTACLE_METRICS)
+            + ", ".join(f"o.{m}" if m in have else f"NULL AS {m}" for m in OBSTACLE_METRICS)
             + ", o.extra FROM obstacles o JOIN trials t ON o.run_id = t.run_id "
             "LEFT JOIN participants p ON t.participant = p.id "
             "WHERE t.status = 'completed' ORDER BY o.run_id, o.obstacle_index", conn)

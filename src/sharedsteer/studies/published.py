@@ -53,6 +53,7 @@ METRIC_UNITS = {
     "peak_driver_setpoint": "deg",
     "peak_driver_torque": "N m",
     "driver_lag": "s",
+    "peak_automation_torque": "N m",
 }
 """The metrics a published file may name, with the unit the spec prints them in: the columns of
 ``obstacles.csv`` (``sharedsteer.studies.results.METRICS``, whose display units these are) and

@@ -24,7 +24,7 @@ from sharedsteer.studies import catalog
 from sharedsteer.studies.protocol import AUTOMATION_BEHAVIORS
 from sharedsteer.studies.summary import effective_fault
 
-__all__ = ["METRICS", "CH2_SHARED", "CH2_BASELINE", "CH3_SCHEMES", "FAULTS", "BEHAVIORS", "CH2_METRICS",
+__all__ = ["METRICS", "CH3_DESCRIPTIVE", "CH2_SHARED", "CH2_BASELINE", "CH3_SCHEMES", "FAULTS", "BEHAVIORS", "CH2_METRICS",
            "CH3_METRICS", "StudyData", "load_study", "order_levels", "shared_schemes"]
 
 METRICS: dict[str, tuple[str, str, float]] = {
@@ -38,6 +38,7 @@ METRICS: dict[str, tuple[str, str, float]] = {
     "peak_driver_setpoint": ("Peak Driver Setpoint", "deg", 180.0 / math.pi),
     "peak_driver_torque": ("Peak Driver Torque", "N m", 1.0),
     "driver_lag": ("Driver Lag", "s", 1.0),
+    "peak_automation_torque": ("Peak Automation Torque", "N m", 1.0),
 }
 """Metric column -> (spec name, display unit, SI-to-display factor). The spec reports angles in
 degrees (3.3.2.1-2); the catalog stores radians."""
@@ -55,6 +56,11 @@ CH3_METRICS = ("peak_excursion", "excursion_time", "take_over_time", "peak_steer
                "peak_driver_setpoint", "peak_driver_torque", "driver_lag")
 _REQUIRED = ("run_id", "participant", "scheme", "obstacle_index", "hit")
 _REQUIRED_BY_CHAPTER = {2: ("fault", *CH2_METRICS), 3: ("automation_behavior", *CH3_METRICS)}
+CH3_DESCRIPTIVE = ("peak_automation_torque",)
+"""Chapter 3 metrics measured but not among the spec's analysed ones (3.2.8): no model is fitted
+to them; ``study validate`` compares them with what the spec states (3.2.5: the mean peak
+automation torque of Coupled Low, 3.3 N m)."""
+_OPTIONAL_BY_CHAPTER = {2: (), 3: CH3_DESCRIPTIVE}
 
 
 def order_levels(present, preferred) -> list:
@@ -164,6 +170,8 @@ def load_study(study_dir: str | Path) -> StudyData:
     obstacles["participant"] = obstacles["participant"].astype("string")
     for m in _REQUIRED_BY_CHAPTER[chapter][1:]:
         obstacles[m] = pd.to_numeric(obstacles[m], errors="coerce")
+    for m in _OPTIONAL_BY_CHAPTER[chapter]:  # absent from a summary written before it existed
+        obstacles[m] = pd.to_numeric(obstacles[m], errors="coerce") if m in obstacles.columns else np.nan
     if chapter == 2:
         obstacles["fault"] = [effective_fault(s, f if isinstance(f, str) else None)
                               for s, f in zip(obstacles["scheme"], obstacles["fault"])]

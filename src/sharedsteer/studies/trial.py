@@ -124,7 +124,8 @@ def obstacle_rows(trial: dict, scenario: Scenario, run: Run, result: RunResult) 
         and either ``fault``, ``rms_lateral_deviation`` (m), ``approach_distance`` (m) (Chapter 2,
         no automation behavior) or ``automation_behavior`` and the Chapter 3 metrics
         (``peak_excursion`` m, ``excursion_time`` s, ``take_over_time`` s, ``peak_steering_angle``
-        rad, ``peak_driver_setpoint`` rad, ``peak_driver_torque`` N m, ``driver_lag`` s). [] for a
+        rad, ``peak_driver_setpoint`` rad, ``peak_driver_torque`` N m, ``driver_lag`` s,
+        ``peak_automation_torque`` N m). [] for a
         run without obstacles.
     """
     physical = list(result.obstacles)
@@ -157,7 +158,7 @@ def obstacle_rows(trial: dict, scenario: Scenario, run: Run, result: RunResult) 
         else:
             row["automation_behavior"] = behavior
             for k in ("peak_excursion", "excursion_time", "take_over_time", "peak_steering_angle",
-                      "peak_driver_setpoint", "peak_driver_torque", "driver_lag"):
+                      "peak_driver_setpoint", "peak_driver_torque", "driver_lag", "peak_automation_torque"):
                 row[k] = r[k]
         rows.append(row)
     return rows
