@@ -254,6 +254,7 @@ def test_finished_fits_are_reused_only_for_their_own_pool_and_code(two_groups, t
     second = P.run_power(two_groups, tmp_path / "out", pool_dir=pools[1], **opts)
     alone = P.run_power(two_groups, tmp_path / "alone", pool_dir=pools[1], **opts)
     assert first.data["pool"]["digest"] != second.data["pool"]["digest"]
+    assert first.data["pool"]["model"] == P.model_fingerprint(FAKE)  # the code that simulated it
     assert second.data["power"] == alone.data["power"] and second.data["power"] != first.data["power"]
     chunks = sorted((tmp_path / "out" / "fits").glob("*.json"))
     assert {json.loads(c.read_text())["pool"] for c in chunks} == {second.data["pool"]["digest"]}

@@ -712,7 +712,7 @@ def run_power(definition: StudyDefinition | str | Path, out_dir: str | Path, *, 
     if fresh:
         chunks = _run_fresh(d, out, sizes, replications, seed, kinds, nscheme, groups, progress, exec_kw,
                             separated=separated, run_effect=run_effect)
-        pool_info = {"dir": None, "digest": None, "participants": None}
+        pool_info = {"dir": None, "digest": None, "model": None, "participants": None}
     else:
         failed_trials = 0
         if pool_dir is None:
@@ -726,7 +726,9 @@ def run_power(definition: StudyDefinition | str | Path, out_dir: str | Path, *, 
         pool = _load_pool(str(pool_dir), d.design)
         _load_pool.cache_clear()  # workers read the finished pool themselves
         digest = pool_digest(pool)
-        pool_info = {"dir": str(pool_dir), "digest": digest, "participants": sum(len(v) for v in pool.strata.values()),
+        with closing(catalog.connect(pool_dir)) as conn:
+            simulated_by = catalog.read_identity(conn).get("model")  # None: a pool of older code
+        pool_info = {"dir": str(pool_dir), "digest": digest, "model": simulated_by, "participants": sum(len(v) for v in pool.strata.values()),
                      "per_group": (sum(len(v) for v in pool.strata.values()) // groups) if d.design == "between" else None,
                      "strata": {f"{g or 'all'}/{f or '-'}": len(ids) for (g, f), ids in pool.strata.items()},
                      "excluded_incomplete": list(pool.excluded), "failed_trials": failed_trials}
