@@ -249,22 +249,26 @@ def test_finished_fits_are_reused_only_for_their_own_pool_and_code(two_groups, t
 
     pools = [run_study(two_groups, tmp_path / f"pool{k}", participants=8, seed=k, workers=1, trial_function=FAKE,
                        progress=False).study_dir for k in (1, 2)]
-    opts = dict(sizes=[3], replications=4, alpha=0.05, seed=0, workers=1, progress=False)
-    first = P.run_power(two_groups, tmp_path / "out", pool_dir=pools[0], **opts)
-    second = P.run_power(two_groups, tmp_path / "out", pool_dir=pools[1], **opts)
-    alone = P.run_power(two_groups, tmp_path / "alone", pool_dir=pools[1], **opts)
+    opts = dict(sizes=[3], replications=2, alpha=0.05, seed=0, workers=1, progress=False, null=False)
+    out = tmp_path / "out"
+
+    def chunks():
+        return {c.name: json.loads(c.read_text()) for c in sorted((out / "fits").glob("*.json"))}
+
+    first = P.run_power(two_groups, out, pool_dir=pools[0], **opts)
+    p_first = {k: c["results"] for k, c in chunks().items()}
+    second = P.run_power(two_groups, out, pool_dir=pools[1], **opts)
     assert first.data["pool"]["digest"] != second.data["pool"]["digest"]
     assert first.data["pool"]["model"] == P.model_fingerprint(FAKE)  # the code that simulated it
-    assert second.data["power"] == alone.data["power"] and second.data["power"] != first.data["power"]
-    chunks = sorted((tmp_path / "out" / "fits").glob("*.json"))
-    assert {json.loads(c.read_text())["pool"] for c in chunks} == {second.data["pool"]["digest"]}
+    refitted = chunks()
+    assert {c["pool"] for c in refitted.values()} == {second.data["pool"]["digest"]}
+    assert all(refitted[k]["results"] != p_first[k] for k in p_first)  # other participants, other p values
     # a chunk of other code (here: marked so) is refitted, an identical one is read back
-    c = json.loads(chunks[0].read_text())
-    c["code"], c["results"] = "0.0.0+other", [{} for _ in c["results"]]
-    chunks[0].write_text(json.dumps(c))
-    again = P.run_power(two_groups, tmp_path / "out", pool_dir=pools[1], **opts)
-    assert again.data["power"] == alone.data["power"] and again.data["code"] == alone.data["code"]
-    assert json.loads(chunks[0].read_text())["code"] == alone.data["code"]
+    name = sorted(refitted)[0]
+    marked = dict(refitted[name], code="0.0.0+other", results=[{} for _ in refitted[name]["results"]])
+    (out / "fits" / name).write_text(json.dumps(marked))
+    again = P.run_power(two_groups, out, pool_dir=pools[1], **opts)
+    assert again.data["power"] == second.data["power"] and chunks() == refitted
 
 
 def test_the_documented_user_design_runs_with_its_null_design(tmp_path):

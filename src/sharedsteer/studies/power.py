@@ -408,6 +408,7 @@ def pool_digest(pool: Pool) -> str:
     a rerun with another ``--pool``, or with a pool that has since gained or changed
     participants, fits again instead of mixing two pools in one power estimate.
     """
+    # lazy: pandas costs 0.5 s at import (docs/architecture.md)
     import pandas as pd
 
     obs = pool.study.obstacles
