@@ -430,3 +430,33 @@ def test_the_course_is_taken_relative_to_a_curved_road():
     # heading 0.05 rad to the left of the road, no relative turning: d tan(0.05) further left
     obs = _obs(0.0, s0, lateral_offset=0.3, heading=(s0 - 50.0) / radius + 0.05, yaw_rate=10.0 / radius)
     assert d._predicted_offset_at(obs, s0 + 12.0) == pytest.approx(0.3 + 12.0 * math.tan(0.05), abs=1e-9)
+
+
+
+def test_lane_keeping_into_a_corner_does_not_hunt_across_the_wheels_friction(tmp_path):
+    # the rig's wheel has 0.67 N m of Coulomb friction and the unloaded arm 3.8 N m/rad, so a
+    # hand setpoint within F / K_H (10 deg) of the wheel does not move it. Entering the 300 m
+    # corner of the Chapter 3 road, a driver without an internal model of that friction hunts
+    # across the dead band (the path law's integral winds up until the wheel breaks away and
+    # overshoots); with it, the wheel settles at the corner's steady angle
+    from scipy.signal import butter, sosfiltfilt
+
+    from sharedsteer.scenarios.run import build_run
+    from sharedsteer.scenarios.scenario import load_scenario
+    from sharedsteer.sim.log import read_log
+
+    scenario = dataclasses.replace(load_scenario("ch3"), start_station=1400.0, obstacles=())
+    high_pass = butter(2, 0.25, "highpass", fs=100.0, output="sos")
+    weave, offset = {}, {}
+    for compensation in (0.0, 1.0):
+        out = tmp_path / f"corner_{compensation}.parquet"
+        build_run(scenario, scheme="manual", seed=0, duration=30.0, out=out,
+                  driver_params=DriverParams(friction_compensation=compensation)).run()
+        log = read_log(out)
+        settled = log.channel("time") > 10.0     # the corner begins 57 m (3.4 s) after the start
+        wheel = np.degrees(log.channel("steering_angle"))
+        weave[compensation] = float(np.sqrt(np.mean(sosfiltfilt(high_pass, wheel)[settled] ** 2)))
+        offset[compensation] = float(np.abs(log.channel("lateral_offset")[settled] + 2.0).max())
+    assert weave[0.0] > 5.0                      # the hunting limit cycle (deg RMS above 0.25 Hz)
+    assert weave[1.0] < 0.5
+    assert offset[1.0] < 0.15                    # and the car stays in its lane centre

@@ -49,11 +49,14 @@ import numpy as np
 from sharedsteer.angles import wrap_angle
 from sharedsteer.driver.two_point import TwoPointParams, TwoPointState, two_point_step, visual_angle
 from sharedsteer.models.arm import arm_impedance
+from sharedsteer.models.rig_params import RIG
 from sharedsteer.models.steering import CENTERING_STIFFNESS, TABLE_3_1, WHEEL_INERTIA
 from sharedsteer.params import param, validate
 
 _RT = "REFERENCES.md s.2 (Green 2000; Summala 1981)"
 # K_H (N m/rad), B_H (N m s/rad) of an unloaded, relaxed arm: Table 3.1 Manual Driving
+# the speed over which the felt friction of the wheel turns (rad/s): the rig's regularisation
+FRICTION_VELOCITY = RIG.friction_velocity
 _UNLOADED_ARM = (TABLE_3_1["manual"].arm_stiffness, TABLE_3_1["manual"].arm_damping)
 
 
@@ -100,6 +103,7 @@ class DriverParams:
     relax_time: float = param(0.4, "s", "chosen: decay time constant of co-contraction", positive=True)
     load_time: float = param(0.5, "s", "chosen: time constant with which the arm's impedance adapts to a held load torque", positive=True)
     startle_gain: float = param(0.03, "s/(N m)", "chosen: co-contraction per unit rate of unfamiliar torque onset", nonnegative=True)
+    friction_compensation: float = param(1.0, "-", "internal model of the wheel's friction (Shadmehr & Mussa-Ivaldi 1994, J. Neurosci. 14(5): people learn the dynamics of what they move and compensate them by feedforward; Wolpert & Kawato 1998): the hands lead the wheel by this fraction of the Coulomb friction of the wheel the driver trained on (wheel_feel) in the direction they move, F tanh(rate / 0.02 rad/s) / K_H; 1, the friction the driver feels. 0 is the earlier driver, whose soft unloaded arm (3.8 N m/rad) against the rig's 0.67 N m friction left a 10 deg dead band that the two-point law's integral hunted across in a 0.5 Hz, 10-18 deg weave while lane keeping (docs/driver.md)", nonnegative=True)
     yield_time: float = param(0.25, "s", "chosen: time constant with which a yielding driver's setpoint follows the wheel", positive=True)
     # buttons
     hands_off_rate: float = param(0.02, "1/s", "chosen: rate of letting go of the wheel while the automation drives and trust is high", nonnegative=True)
@@ -396,7 +400,7 @@ class SyntheticDriver:
         acc = 0.0 if s.last_rate is None else (obs.steering_rate - s.last_rate) / dt
         s.last_rate = obs.steering_rate
         return (j * acc + obs.hand_torque + k_c * obs.steering_angle + b * obs.steering_rate
-                + f * math.tanh(obs.steering_rate / 0.02))
+                + f * math.tanh(obs.steering_rate / FRICTION_VELOCITY))
 
     def _clearance_needed(self, o: SeenObstacle) -> float:
         """Lateral distance (m) between vehicle centre and obstacle centre that the driver wants."""
@@ -691,4 +695,9 @@ class SyntheticDriver:
         if held != s.setpoint:
             rate, s.setpoint = obs.steering_rate, held
         s.arm = (k_h * gain, b_h * gain)
-        return DriverAction(s.setpoint, rate, k_h * gain, b_h * gain, button)
+        # the internal model of the wheel's friction: moving the wheel, the hands lead it by the
+        # breakaway torque the driver expects (without it, a correction smaller than F / K_H,
+        # 10 deg on the unloaded arm, does not move the wheel, and the path law's integral hunts)
+        f = self.wheel_feel[2]
+        lead = p.friction_compensation * f * math.tanh(rate / FRICTION_VELOCITY) / (k_h * gain)
+        return DriverAction(s.setpoint + lead, rate, k_h * gain, b_h * gain, button)
