@@ -250,6 +250,13 @@ class PurePursuitAutomation(Component):
     It requests authority when its controller starts an evasion, signals done when the controller
     is back at the lane centre (the take-over request), and hands control back (``take_over``)
     when the scheme reports that the automation is no longer engaged (the driver's button).
+
+    An evasion the scheme never granted authority to (Manual Driving, where the setpoint is
+    computed for the Driver Lag of 3.2.7 but drives nothing) ends when its path is done: with
+    nobody to hand the wheel back to there is no take-over request to wait on. (Before, such a
+    controller kept the lane centre for the rest of the trial, and its lane-keeping setpoint,
+    about 200 deg of wheel per metre of offset at the 3 m look-ahead, crossed the Driver Lag's
+    5 deg before the next obstacle's evasion began.)
     """
 
     inputs = ("x", "y", "heading", "automation_obstacles", "engaged")
@@ -265,6 +272,7 @@ class PurePursuitAutomation(Component):
     def reset(self, rng):
         self.controller.reset()
         self._was_engaged = False
+        self._granted = False  # the scheme engaged the automation during the present evasion
         self._last = 0.0
         self._mode = "off"
 
@@ -282,6 +290,13 @@ class PurePursuitAutomation(Component):
         # steering maneuver": one still moving in does not trigger it
         out = self.controller.step(time, u["x"], u["y"], u["heading"],
                                    [o.shape for o in u["automation_obstacles"] if o.lateral_speed == 0.0])
+        if out.mode is EvasionMode.OFF:
+            self._granted = False
+        else:
+            self._granted = self._granted or engaged
+        if out.mode is EvasionMode.TAKE_OVER_REQUEST and not self._granted:
+            self.controller.take_over(time)
+            out = self.controller.step(time, u["x"], u["y"], u["heading"], ())
         mode = out.mode.value
         if mode != self._mode:
             events.append(f"automation:{mode}")
