@@ -77,6 +77,8 @@ __all__ = [
     "evasion_direction",
     "obstacle_metrics",
     "metrics_rows",
+    "CHAPTER3_ANALYSED",
+    "CHAPTER3_DESCRIPTIVE",
 ]
 
 DEVIATION_THRESHOLD = 1.0
@@ -93,14 +95,21 @@ EXPANSIONS = ("semi_axes", "any_heading", "aligned", "footprint")
 """How the obstacle boundary is expanded by the ego vehicle for the hit test (see
 :func:`obstacle_hit`)."""
 
+CHAPTER3_ANALYSED = ("peak_excursion", "excursion_time", "take_over_time", "peak_steering_angle",
+                     "peak_driver_setpoint", "peak_driver_torque", "driver_lag")
+"""The Chapter 3 per-obstacle metrics besides the hit that 3.2.8 analyses (3.2.7), in the
+catalog's column order."""
+CHAPTER3_DESCRIPTIVE = ("peak_automation_torque",)
+"""Chapter 3 per-obstacle metrics measured but not analysed by 3.2.8 (no model is fitted to them;
+``study validate`` compares them with what the spec states: 3.2.5's mean peak automation torque of
+Coupled Low, 3.3 N m)."""
+
 # which metrics the spec analyses for each behavior (3.2.7: only hits for idle/adversarial;
 # T_e and T_t need automation)
 _METRICS_BY_BEHAVIOR = {
-    "intended": {"approach_distance", "rms_lateral_deviation", "peak_excursion", "excursion_time",
-                 "take_over_time", "peak_steering_angle", "peak_driver_setpoint",
-                 "peak_driver_torque", "driver_lag", "peak_automation_torque"},
-    "manual": {"approach_distance", "rms_lateral_deviation", "peak_excursion",
-               "peak_steering_angle", "peak_driver_setpoint", "peak_driver_torque", "driver_lag"},
+    "intended": {"approach_distance", "rms_lateral_deviation", *CHAPTER3_ANALYSED, *CHAPTER3_DESCRIPTIVE},
+    "manual": {"approach_distance", "rms_lateral_deviation",
+               *(m for m in CHAPTER3_ANALYSED if m not in ("excursion_time", "take_over_time"))},
     "idle": set(),
     "adversarial": set(),
 }

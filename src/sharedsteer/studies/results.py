@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from sharedsteer.analysis.metrics import CHAPTER3_ANALYSED, CHAPTER3_DESCRIPTIVE
 from sharedsteer.errors import InputError, require_columns
 from sharedsteer.studies import catalog
 from sharedsteer.studies.protocol import AUTOMATION_BEHAVIORS
@@ -52,14 +53,10 @@ CH3_SCHEMES = ("manual", "coupled_low", "coupled_high", "decoupled")
 FAULTS = ("none", "human", "automation")
 BEHAVIORS = AUTOMATION_BEHAVIORS  # studies.protocol, the one list of the studies layer
 CH2_METRICS = ("rms_lateral_deviation", "approach_distance")
-CH3_METRICS = ("peak_excursion", "excursion_time", "take_over_time", "peak_steering_angle",
-               "peak_driver_setpoint", "peak_driver_torque", "driver_lag")
+CH3_METRICS = CHAPTER3_ANALYSED
 _REQUIRED = ("run_id", "participant", "scheme", "obstacle_index", "hit")
 _REQUIRED_BY_CHAPTER = {2: ("fault", *CH2_METRICS), 3: ("automation_behavior", *CH3_METRICS)}
-CH3_DESCRIPTIVE = ("peak_automation_torque",)
-"""Chapter 3 metrics measured but not among the spec's analysed ones (3.2.8): no model is fitted
-to them; ``study validate`` compares them with what the spec states (3.2.5: the mean peak
-automation torque of Coupled Low, 3.3 N m)."""
+CH3_DESCRIPTIVE = CHAPTER3_DESCRIPTIVE  # analysis.metrics: measured, not analysed (3.2.8)
 _OPTIONAL_BY_CHAPTER = {2: (), 3: CH3_DESCRIPTIVE}
 
 

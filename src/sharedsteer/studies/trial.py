@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from sharedsteer.analysis.metrics import obstacle_metrics
+from sharedsteer.analysis.metrics import CHAPTER3_ANALYSED, CHAPTER3_DESCRIPTIVE, obstacle_metrics
 from sharedsteer.driver.synthetic import DriverParams, draw_participant
 from sharedsteer.errors import InputError
 from sharedsteer.models.steering import TABLE_3_1
@@ -157,8 +157,7 @@ def obstacle_rows(trial: dict, scenario: Scenario, run: Run, result: RunResult) 
                        approach_distance=r["approach_distance"])
         else:
             row["automation_behavior"] = behavior
-            for k in ("peak_excursion", "excursion_time", "take_over_time", "peak_steering_angle",
-                      "peak_driver_setpoint", "peak_driver_torque", "driver_lag", "peak_automation_torque"):
+            for k in CHAPTER3_ANALYSED + CHAPTER3_DESCRIPTIVE:
                 row[k] = r[k]
         rows.append(row)
     return rows
