@@ -72,9 +72,9 @@ def trials(compensation: float, participants: int, seed: int, out_dir: Path) -> 
         for k, e in enumerate(log.channel("event")):
             if e and "appear:" in e:
                 keep &= ~((t > t[k] - 0.5) & (t < t[k] + 12.0))
-        if keep.sum() > 500:
+        if keep.sum() > 500:    # at least 5 s of lane keeping
             weaves.append(weave(t, log.channel("steering_angle"), keep))
-        print(f"  {trial.run_id}: weave {weaves[-1] if weaves else float('nan'):.2f} deg", file=sys.stderr)
+            print(f"  {trial.run_id}: weave {weaves[-1]:.2f} deg", file=sys.stderr)
     lag = np.array([r["driver_lag"] for r in rows if r.get("driver_lag") is not None])
     return {"trials": len(weaves), "weave_deg_median": round(float(np.median(weaves)), 3),
             "weave_deg_max": round(float(np.max(weaves)), 3),

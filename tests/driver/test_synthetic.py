@@ -432,7 +432,6 @@ def test_the_course_is_taken_relative_to_a_curved_road():
     assert d._predicted_offset_at(obs, s0 + 12.0) == pytest.approx(0.3 + 12.0 * math.tan(0.05), abs=1e-9)
 
 
-
 def test_lane_keeping_into_a_corner_does_not_hunt_across_the_wheels_friction(tmp_path):
     # the rig's wheel has 0.67 N m of Coulomb friction and the unloaded arm 3.8 N m/rad, so a
     # hand setpoint within F / K_H (10 deg) of the wheel does not move it. Entering the 300 m

@@ -109,28 +109,26 @@ def test_automatic_on_the_chapter3_road_performs_a_pure_pursuit_evasion(tmp_path
     assert "automation:evading" in events and "automation:take_over_request" in events
 
 
-
 def test_an_evasion_the_scheme_never_granted_ends_with_its_path(tmp_path):
     # Manual Driving computes the automation's setpoint (the Driver Lag of 3.2.7 needs it) but
     # never engages it: with nobody to hand the wheel back to, the controller goes off at the
     # end of its path and its setpoint returns to 0. A scheme that engaged it keeps the lane
     # centre and waits on the take-over request until the button
-    setpoints, events = {}, {}
+    logs = {}
     for scheme in ("manual", "coupled_low"):
         out = tmp_path / f"{scheme}.parquet"
         build_run("ch3", scheme=scheme, seed=0, out=out, duration=25.0).run()
-        log = read_log(out)
-        events[scheme] = [e for e in log.channel("event") if e]
-        setpoints[scheme] = (log.channel("time"), log.channel("automation_setpoint"))
+        logs[scheme] = read_log(out)
+    events = {scheme: [e for e in log.channel("event") if e] for scheme, log in logs.items()}
     manual = ";".join(events["manual"])
     assert "automation:evading" in manual and "automation:off" in manual
     assert "automation:take_over_request" not in manual
-    t, theta = setpoints["manual"]
-    off_at = t[[i for i, e in enumerate(read_log(tmp_path / "manual.parquet").channel("event"))
-                if e and "automation:off" in e][0]]
+    t, theta = logs["manual"].channel("time"), logs["manual"].channel("automation_setpoint")
+    off_at = t[[i for i, e in enumerate(logs["manual"].channel("event")) if e and "automation:off" in e][0]]
     assert np.all(theta[t > off_at] == 0.0)
     assert np.any(np.abs(theta[t < off_at]) > 0.5)     # it did evade (in the background)
     assert "automation:take_over_request" in ";".join(events["coupled_low"])
+
 
 def test_a_slow_machine_does_not_change_a_virtual_run(tmp_path, monkeypatch):
     # the NMPC's wall-clock timeout must not act on the virtual clock: a machine on which every

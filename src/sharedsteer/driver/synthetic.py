@@ -54,9 +54,9 @@ from sharedsteer.models.steering import CENTERING_STIFFNESS, TABLE_3_1, WHEEL_IN
 from sharedsteer.params import param, validate
 
 _RT = "REFERENCES.md s.2 (Green 2000; Summala 1981)"
-# K_H (N m/rad), B_H (N m s/rad) of an unloaded, relaxed arm: Table 3.1 Manual Driving
 # the speed over which the felt friction of the wheel turns (rad/s): the rig's regularisation
 FRICTION_VELOCITY = RIG.friction_velocity
+# K_H (N m/rad), B_H (N m s/rad) of an unloaded, relaxed arm: Table 3.1 Manual Driving
 _UNLOADED_ARM = (TABLE_3_1["manual"].arm_stiffness, TABLE_3_1["manual"].arm_damping)
 
 
@@ -697,7 +697,9 @@ class SyntheticDriver:
         s.arm = (k_h * gain, b_h * gain)
         # the internal model of the wheel's friction: moving the wheel, the hands lead it by the
         # breakaway torque the driver expects (without it, a correction smaller than F / K_H,
-        # 10 deg on the unloaded arm, does not move the wheel, and the path law's integral hunts)
+        # 10 deg on the unloaded arm, does not move the wheel, and the path law's integral hunts).
+        # The lead is the friction the arm overcomes, so it comes on top of the strength bound:
+        # what reaches the wheel beyond friction stays within max_arm_torque
         f = self.wheel_feel[2]
         lead = p.friction_compensation * f * math.tanh(rate / FRICTION_VELOCITY) / (k_h * gain)
         return DriverAction(s.setpoint + lead, rate, k_h * gain, b_h * gain, button)
