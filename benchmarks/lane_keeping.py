@@ -90,7 +90,12 @@ def main(argv=None) -> int:
                     help="Chapter 3 study size whose Manual Driving trials are run (a quarter drive manually; 0: none)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
-    values = [float(v) for v in args.compensation.split(",")]
+    try:
+        values = [float(v) for v in args.compensation.split(",")]
+    except ValueError:
+        ap.error(f"--compensation must be comma-separated numbers, got {args.compensation!r}")
+    if any(v < 0 for v in values) or args.participants < 0:
+        ap.error("--compensation values and --participants must be >= 0")
     result = {"participants": args.participants, "seed": args.seed, "runs": []}
     with tempfile.TemporaryDirectory() as tmp:
         for c in values:
