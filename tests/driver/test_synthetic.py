@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 
 from sharedsteer.driver.synthetic import (DriverObservation, DriverParams, DriverState, SeenObstacle,
-                                          SyntheticDriver, draw_participant)
+                                          SyntheticDriver, arc_offset_range, draw_participant)
 from sharedsteer.road.centerline import Arc, Centerline, Straight
 
 LINE = Centerline.from_segments([Straight(2000.0)])
 
 
-def _driver(params=DriverParams(), seed=0, state=None):
+def _driver(params=DriverParams(), seed=0, state=None, drivable_edges=None):
     return SyntheticDriver(params, lane_offset=0.0, centerline=LINE, vehicle_half_width=1.0, road_half_width=4.0,
-                           rng=np.random.default_rng(seed), state=state)
+                           rng=np.random.default_rng(seed), state=state, drivable_edges=drivable_edges)
 
 
 def _obs(t, station, **kw):
@@ -112,9 +112,10 @@ def test_the_planned_swerve_and_return_bound_the_lateral_acceleration():
 
 
 def test_a_trusting_driver_yields_to_a_push_but_a_convinced_one_resists():
-    # the automation pushes the wheel to the left; the driver sees no reason to go there
-    trusting = _driver(state=DriverState(trust=1.0))
-    sceptic = _driver(state=DriverState(trust=0.0))
+    # the automation pushes the wheel to the left, out of the lane but not off the road (shoulders
+    # 6 m wide); the driver sees no reason to go there
+    trusting = _driver(state=DriverState(trust=1.0), drivable_edges=(-10.0, 10.0))
+    sceptic = _driver(state=DriverState(trust=0.0), drivable_edges=(-10.0, 10.0))
     for d in (trusting, sceptic):
         for k in range(100):
             a = d.act(_obs(k * 0.01, 100.0 + k * 0.1, steering_angle=0.3, felt_torque=5.0))
@@ -153,6 +154,65 @@ def test_the_monitored_course_is_an_arc_from_heading_and_yaw_rate():
     assert d._predicted_offset_at(obs, 110.0) == pytest.approx(1.0, rel=1e-9)
 
 
+def test_the_swept_offsets_of_an_arc_agree_with_a_dense_sampling_of_it():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        n0, psi, kappa = rng.normal(0, 2), rng.normal(0, 0.2), rng.normal(0, 0.03)
+        start, length, horizon = rng.uniform(0, 30), rng.uniform(0, 20), rng.uniform(5, 40)
+        lo, hi = arc_offset_range(n0, psi, kappa, start, start + length, horizon)
+        d = np.minimum(np.linspace(start, start + length, 20001), horizon)
+        sampled = n0 + d * np.tan(psi) + 0.5 * kappa * d * d
+        assert lo == pytest.approx(sampled.min(), abs=1e-6) and hi == pytest.approx(sampled.max(), abs=1e-6)
+
+
+def test_the_torque_led_course_is_where_the_torque_balances_centering_and_a_relaxed_arm():
+    # hands at 0.1 rad, 3 N m felt: theta = (3 + K_r 0.1) / (K_C + K_r) with K_r = 0.5 x 3.8 N m/rad;
+    # the vehicle's steady curvature theta / (N L) at 16:1 and 2.78 m; a torque beyond what the
+    # vehicle answers leads to its 1 g bound
+    p = DriverParams()
+    d = _driver(p)
+    d.state.setpoint, d.state.felt = 0.1, 3.0
+    k_r = 3.8 * p.relaxed_grip
+    theta = (3.0 + k_r * 0.1) / (d.wheel_feel[0] + k_r)
+    heading, curvature, wheel = d._torque_led_course(_obs(0.0, 100.0, heading=0.05))
+    assert wheel == pytest.approx(theta, rel=1e-12)
+    assert heading == pytest.approx(0.05) and curvature == pytest.approx(theta / (16.0 * 2.78), rel=1e-9)
+    d.state.felt = 500.0
+    assert d._torque_led_course(_obs(0.0, 100.0))[1] * 10.0 ** 2 == pytest.approx(p.max_lateral_acceleration)
+
+
+@pytest.mark.parametrize("period", [0.01, 0.002])
+def test_the_driver_learns_the_stiffness_of_a_spring_automation_from_how_the_torque_changes(period):
+    # a spring automation tau = K_A (theta_A - theta) with K_A = 20 N m/rad and theta_A = 0.5 rad;
+    # the wheel swings 0.3 rad at 0.5 Hz for 4 s. The least-squares slope of the rates is K_A
+    # shrunk by the ridge, I / (I + prior) with I the fading integral of theta'^2 (closed form
+    # below), whatever the driver's period; with the hands at the wheel the led wheel is then the
+    # balance of the spring, the centering and the relaxed arm
+    k_a, theta_a, p = 20.0, 0.5, DriverParams()
+    d = SyntheticDriver(p, lane_offset=0.0, centerline=LINE, vehicle_half_width=1.0, road_half_width=4.0,
+                        rng=np.random.default_rng(0), period=period)
+    w = math.pi
+    steps = int(round(4.0 / period))
+    for k in range(steps + 1):
+        t = k * period
+        theta = 0.3 * math.sin(w * t)
+        obs = _obs(t, 100.0, steering_angle=theta, steering_rate=0.3 * w * math.cos(w * t),
+                   felt_torque=k_a * (theta_a - theta))
+        d.act(obs)
+    tau_l = p.stiffness_learning_time
+    ts = np.linspace(0.0, 4.0, 40001)
+    f = np.exp(-(4.0 - ts) / tau_l) * (0.3 * w * np.cos(w * ts)) ** 2
+    integral = float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(ts)))
+    shrink = integral / (integral + 0.25)
+    assert d.felt_automation_stiffness() == pytest.approx(k_a * shrink, rel=0.02)
+    d.state.setpoint, theta = 0.0, 0.0
+    d.state.felt = k_a * (theta_a - theta)
+    k_hat, k_c, k_r = d.felt_automation_stiffness(), d.wheel_feel[0], 3.8 * p.relaxed_grip
+    *_, wheel = d._torque_led_course(_obs(4.0, 100.0, steering_angle=theta))
+    assert wheel == pytest.approx(k_a * theta_a / (k_hat + k_c + k_r), rel=1e-9)
+    assert k_a * theta_a / (k_a + k_c + k_r) < wheel  # not yet all learnt: the led wheel goes further
+
+
 def test_monitoring_driver_intervenes_only_when_the_automation_does_not_respond():
     p = DriverParams(reaction_sigma=1e-6)
     o = SeenObstacle(key=0, station=140.0, lateral_offset=0.0, half_width=1.0)
@@ -185,47 +245,92 @@ def _push_episode(driver, torque=8.0, seconds=1.0, wheel_rate=1.0):
     return out
 
 
-def test_a_felt_torque_is_followed_when_its_course_clears_what_the_driver_sees():
-    # the wheel is pushed left; an obstacle sits 30 m ahead on the lane centre. When the vehicle
-    # is already turning clear (yaw rate) the driver goes along after the haptic reaction time;
-    # heading straight at the obstacle it holds. No coin flip: the same for any trust.
+def _pushed(obstacles, torque, trust, *, p=DriverParams(reaction_sigma=1e-6, evidence_gain=1e-6), steps=100,
+            lateral_offset=0.0, lane_offset=0.0, drivable_edges=(-10.0, 10.0), speed=10.0, wheel_rate=0.5):
+    """The wheel turns left at ``wheel_rate`` rad/s under ``torque`` N m while the vehicle still heads
+    straight down the lane (the present course clears nothing and hits nothing new); a road with
+    shoulders."""
+    d = SyntheticDriver(p, lane_offset=lane_offset, centerline=LINE, vehicle_half_width=1.0, road_half_width=4.0,
+                        drivable_edges=drivable_edges, rng=np.random.default_rng(0), state=DriverState(trust=trust))
+    out = []
+    for k in range(steps):
+        t = k * 0.01
+        a = d.act(_obs(t, 100.0, obstacles=obstacles, steering_angle=wheel_rate * t, steering_rate=wheel_rate,
+                       felt_torque=torque,
+                       lateral_offset=lateral_offset, speed=speed))
+        out.append((t, a, d.state.following, d.state.co_contraction))
+    return out
+
+
+def test_a_push_whose_path_clears_the_obstacle_ahead_is_followed_for_any_trust():
+    # an obstacle 15 m ahead on the lane centre, the vehicle still heading straight at it. A push
+    # that would take the car round it (6 N m: the wheel 1.5 rad over, 3.4 m left at the
+    # obstacle) is gone along with after the haptic reaction time; one too weak to (2 N m: 1.1 m
+    # left, into it) is not. No coin flip: the same for any trust
     p = DriverParams(reaction_sigma=1e-6, evidence_gain=1e-6)
-    o = SeenObstacle(key=0, station=130.0, lateral_offset=0.0, half_width=1.0)
-
-    def episode(yaw_rate, trust):
-        d = _driver(p, state=DriverState(trust=trust))
-        out = []
-        for k in range(100):
-            t = k * 0.01
-            a = d.act(_obs(t, 100.0, obstacles=(o,), steering_angle=0.5 * t, steering_rate=0.5,
-                           felt_torque=6.0, yaw_rate=yaw_rate))
-            out.append((t, a, d.state.following))
-        return out
-
+    o = SeenObstacle(key=0, station=115.0, lateral_offset=0.0, half_width=1.0)
     for trust in (0.2, 0.9):
-        clear, straight = episode(0.12, trust), episode(0.0, trust)
-        start = next(t for t, a, following in clear if following)
+        strong, weak = _pushed((o,), 6.0, trust), _pushed((o,), 2.0, trust)
+        start = next(t for t, a, following, _ in strong if following)
         assert start == pytest.approx(p.haptic_reaction, abs=0.015) and start < 0.5 * p.reaction_expected
-        assert not any(following for _, _, following in straight)
-        a_f, a_h = clear[-1][1], straight[-1][1]
+        assert not any(following for _, _, following, _ in weak)
+        a_f = strong[-1][1]
         assert a_f.arm_stiffness == pytest.approx(3.8 * p.relaxed_grip, rel=0.05)
         assert a_f.driver_setpoint > 0.3
 
 
-def test_an_unexplained_push_is_resisted_in_proportion_to_the_departure_and_to_distrust():
-    # no obstacle in view; the course the push gives leaves the lane. A sceptic stiffens more
-    # than a trusting driver, and a small departure less than a large one
-    p = DriverParams(reaction_sigma=1e-6)
+def test_a_push_toward_an_oncoming_car_in_view_is_held_firm_even_by_a_trusting_driver():
+    # a car 15 m ahead in the next lane (3.5 m left): the driver's own path, its lane, clears
+    # it; the present course is straight and clears it too. The 6 N m push leads 3.4-3.9 m left,
+    # into it: a trusting driver holds firm (co-contraction, its setpoint kept in the lane) where
+    # with no car in view it goes most of the way with the same push
+    car = SeenObstacle(key=0, station=115.0, lateral_offset=3.5, half_width=1.0)
+    held, free = _pushed((car,), 6.0, 0.9)[-1], _pushed((), 6.0, 0.9)[-1]
+    assert not held[2] and held[3] > 0.9
+    assert abs(held[1].driver_setpoint) < 0.05
+    assert free[1].driver_setpoint > 0.3 and free[3] < 0.25 * held[3]
+    assert held[1].arm_stiffness > 1.3 * free[1].arm_stiffness
 
-    def stiffness(trust, yaw_rate):
-        d = _driver(p, state=DriverState(trust=trust))
-        for k in range(80):
-            a = d.act(_obs(k * 0.01, 100.0, steering_angle=0.2, felt_torque=5.0, yaw_rate=yaw_rate))
-        return a.arm_stiffness, d.state.co_contraction
 
-    k_sceptic, c_sceptic = stiffness(0.0, 0.1)
-    k_trusting, c_trusting = stiffness(0.9, 0.1)
-    assert c_sceptic > c_trusting and k_sceptic > k_trusting
+def test_a_driver_holding_a_push_off_the_road_does_not_let_go_when_a_car_in_view_is_clear():
+    # the rig's adversarial case (log P05-T12 of a session-11 replication): a 35 N m push to the
+    # right, the driver holding it so that the vehicle still heads straight in its lane on a
+    # 60 km/h two-lane road, a car in the other lane ahead. Judged by the present course (straight,
+    # clear of the car) the driver went along and let the wheel go; the path the torque leads to
+    # leaves the road (the wheel at the vehicle's 1 g bound, 9.8 m right within 21 m), so it does not
+    car = SeenObstacle(key=0, station=120.0, lateral_offset=2.0, half_width=1.0)
+    out = _pushed((car,), -35.0, 0.9, lane_offset=-2.0, lateral_offset=-2.0, drivable_edges=(-6.0, 6.0),
+                  speed=60 / 3.6, wheel_rate=0.0)
+    assert not any(following for _, _, following, _ in out)
+    # nor does it yield: its setpoint stays in the lane while the wheel is pulled away
+    d = SyntheticDriver(DriverParams(reaction_sigma=1e-6), lane_offset=-2.0, centerline=LINE, vehicle_half_width=1.0,
+                        road_half_width=4.0, drivable_edges=(-6.0, 6.0), rng=np.random.default_rng(0),
+                        state=DriverState(trust=0.9))
+    for k in range(100):
+        a = d.act(_obs(k * 0.01, 100.0, obstacles=(car,), steering_angle=-0.3 * k * 0.01, steering_rate=-0.3,
+                       felt_torque=-35.0, lateral_offset=-2.0, speed=60 / 3.6))
+    assert a.driver_setpoint > -0.05 and d.state.co_contraction > 0.9
+
+
+def test_an_unexplained_push_is_resisted_in_proportion_to_distrust():
+    # no obstacle in view; the push leads out of the lane (3.3 m left over the preview) but not
+    # off the road. A sceptic stiffens more than a trusting driver and keeps its setpoint nearer
+    # its lane
+    def end(trust):
+        return _pushed((), 5.0, trust, p=DriverParams(reaction_sigma=1e-6), steps=80, wheel_rate=0.25)[-1]
+
+    sceptic, trusting = end(0.0), end(0.9)
+    assert sceptic[3] > trusting[3] + 0.3 and sceptic[1].arm_stiffness > trusting[1].arm_stiffness
+    assert sceptic[1].driver_setpoint < trusting[1].driver_setpoint
+
+
+def test_a_push_off_the_road_is_held_firm_by_any_driver():
+    # the same push on a road without shoulders (edges 4 m out) leads off it: trusting or not,
+    # the driver holds its lane
+    for trust in (0.0, 0.9):
+        _, a, following, co = _pushed((), 5.0, trust, p=DriverParams(reaction_sigma=1e-6), steps=80, wheel_rate=0.25,
+                                      drivable_edges=(-4.0, 4.0))[-1]
+        assert not following and co > 0.9 and abs(a.driver_setpoint) < 0.05
 
 
 def test_the_driver_makes_out_the_external_torque_from_its_hands_with_its_feel_of_the_wheel():
@@ -305,19 +410,22 @@ def test_a_sudden_large_correction_is_carried_out_at_the_hand_speed_limit():
     assert np.sum(rates > 0.95 * p.max_setpoint_rate) >= 5
 
 
-def test_no_fight_while_the_course_already_clears_the_obstacle():
-    # the driver avoids an obstacle 20 m ahead at its lane centre; the wheel is pushed. Already
-    # 2.5 m to the left it lets the push be (its course clears); still centred it holds firm
+def test_no_fight_while_the_pushed_path_clears_the_obstacle_being_passed():
+    # the driver avoids an obstacle 20 m ahead at its lane centre; the wheel is pushed back to the
+    # right (3 N m, about 2 m over the preview). Already 5 m to the left, the pushed path still
+    # clears it and the driver lets the push be; still centred, the push leads into it and it
+    # holds firm
     p = DriverParams(reaction_sigma=1e-6)
     o = SeenObstacle(key=0, station=120.0, lateral_offset=0.0, half_width=0.5)
     out = {}
-    for name, offset in (("clear", 2.5), ("in_line", 0.0)):
-        d = _driver(p, state=DriverState(trust=1.0))
+    for name, offset in (("clear", 5.0), ("in_line", 0.0)):
+        d = SyntheticDriver(p, lane_offset=0.0, centerline=LINE, vehicle_half_width=1.0, road_half_width=4.0,
+                            drivable_edges=(-10.0, 10.0), rng=np.random.default_rng(0), state=DriverState(trust=1.0))
         d.state.seen[0] = 0.0
         d.state.avoiding[0] = (1.0, 2.3, 90.0, 120.0, 116.0, 123.0, 0.0, 20.0)
         for k in range(30):
             a = d.act(_obs(k * 0.01, 100.0, lateral_offset=offset, obstacles=(o,), steering_angle=0.2,
-                           felt_torque=-4.0))
+                           felt_torque=-3.0))
         out[name] = (a, d.state.co_contraction)
     assert out["in_line"][1] > 0.3 and out["clear"][1] < 0.1  # co-contraction against the push
     assert out["in_line"][0].arm_stiffness > out["clear"][0].arm_stiffness
@@ -459,3 +567,9 @@ def test_lane_keeping_into_a_corner_does_not_hunt_across_the_wheels_friction(tmp
     assert weave[0.0] > 5.0                      # the hunting limit cycle (deg RMS above 0.25 Hz)
     assert weave[1.0] < 0.5
     assert offset[1.0] < 0.15                    # and the car stays in its lane centre
+
+
+def test_drivable_edges_out_of_order_are_refused_naming_the_argument_and_the_fix():
+    from sharedsteer.errors import InputError  # lazy: only this test needs it
+    with pytest.raises(InputError, match=r"drivable_edges.*right < left.*outer_edge_offsets"):
+        _driver(drivable_edges=(4.0, -4.0))

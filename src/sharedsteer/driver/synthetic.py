@@ -23,9 +23,12 @@ Mechanisms, each with its own state and parameters (:class:`DriverParams`, ``doc
   the automation indicator lit presses the button (taking over).
 * **Feel**: the external torque is made out from the torque at the hands with the driver's feel
   of the wheel; its onset is reacted to after a haptic delay.
-* **Conflict, graded**: the course the wheel takes is compared with the path intended: the
-  driver goes along when it clears every obstacle in view, holds firm while evading one it would
-  not clear, and otherwise resists in proportion to the departure and its distrust.
+* **Conflict, graded**: the path the wheel's torque leads to (where the torque, with the
+  stiffness the driver has learnt it to have, would take the wheel against its centering and a
+  relaxed arm, swept over the preview) is compared with the path intended: the driver goes
+  along when it clears every obstacle in view and stays on the road, holds firm when it leads
+  off the road or into an obstacle the intended path clears, and otherwise resists in
+  proportion to the departure and its distrust.
 * **Neuromuscular arm**: the load-dependent impedance fit through Table 3.1 (``models.arm``) on
   the external torque held, co-contraction against opposing torque, a startle reflex to sudden
   unfamiliar torque, relaxed grip when going along.
@@ -47,6 +50,7 @@ from typing import Sequence
 import numpy as np
 
 from sharedsteer.angles import wrap_angle
+from sharedsteer.errors import InputError
 from sharedsteer.driver.two_point import TwoPointParams, TwoPointState, two_point_step, visual_angle
 from sharedsteer.models.arm import arm_impedance
 from sharedsteer.models.rig_params import RIG
@@ -58,6 +62,9 @@ _RT = "REFERENCES.md s.2 (Green 2000; Summala 1981)"
 FRICTION_VELOCITY = RIG.friction_velocity
 # K_H (N m/rad), B_H (N m s/rad) of an unloaded, relaxed arm: Table 3.1 Manual Driving
 _UNLOADED_ARM = (TABLE_3_1["manual"].arm_stiffness, TABLE_3_1["manual"].arm_damping)
+# (rad^2/s) the driver's estimate of the external torque's stiffness is pulled to 0 until the
+# wheel has moved under it about as much as 0.5 rad/s for 1 s (chosen): a ridge on the slope
+_STIFFNESS_PRIOR = 0.5 ** 2 * 1.0
 
 
 @dataclass(frozen=True)
@@ -104,6 +111,7 @@ class DriverParams:
     load_time: float = param(0.5, "s", "chosen: time constant with which the arm's impedance adapts to a held load torque", positive=True)
     startle_gain: float = param(0.03, "s/(N m)", "chosen: co-contraction per unit rate of unfamiliar torque onset", nonnegative=True)
     friction_compensation: float = param(1.0, "-", "internal model of the wheel's friction (Shadmehr & Mussa-Ivaldi 1994, J. Neurosci. 14(5): people learn the dynamics of what they move and compensate them by feedforward; Wolpert & Kawato 1998): the hands lead the wheel by this fraction of the Coulomb friction of the wheel the driver trained on (wheel_feel) in the direction they move, F tanh(rate / 0.02 rad/s) / K_H; 1, the friction the driver feels. 0 is the earlier driver, whose soft unloaded arm (3.8 N m/rad) against the rig's 0.67 N m friction left a 10 deg dead band that the two-point law's integral hunted across in a 0.5 Hz, 10-18 deg weave while lane keeping (docs/driver.md)", nonnegative=True)
+    stiffness_learning_time: float = param(10.0, "s", "chosen: the driver's estimate of how stiff the external torque is (its internal model, Shadmehr & Mussa-Ivaldi 1994) weighs the wheel's movements of about this long ago by 1/e: long enough to span a manoeuvre, short against a trial", positive=True)
     yield_time: float = param(0.25, "s", "chosen: time constant with which a yielding driver's setpoint follows the wheel", positive=True)
     # buttons
     hands_off_rate: float = param(0.02, "1/s", "chosen: rate of letting go of the wheel while the automation drives and trust is high", nonnegative=True)
@@ -175,6 +183,35 @@ def arc_offset(lateral_offset: float, relative_heading: float, relative_curvatur
     1.5
     """
     return lateral_offset + distance * math.tan(relative_heading) + 0.5 * relative_curvature * distance * distance
+
+
+def arc_offset_range(lateral_offset: float, relative_heading: float, relative_curvature: float,
+                     start: float, end: float, horizon: float) -> tuple[float, float]:
+    """Least and greatest lateral offset (m) swept over the distances ``start..end`` (m) ahead.
+
+    The course is the arc of :func:`arc_offset` up to ``horizon`` (m) and holds the offset it
+    reached there beyond it: the driver judges a course over its preview and expects to steer
+    again after it (a modelling choice, ``docs/driver.md``). On the arc the offset is a quadratic
+    in the distance, so its extremes lie at the ends of the interval or at the vertex
+    ``d* = -tan(psi) / kappa`` where that falls inside.
+
+    Examples
+    --------
+    >>> lo, hi = arc_offset_range(0.0, 0.1, -0.01, 0.0, 30.0, 30.0)   # out and back: the peak near 10 m
+    >>> round(lo, 3), round(hi, 3)
+    (-1.49, 0.503)
+    >>> arc_offset_range(0.0, 0.0, 0.02, 20.0, 40.0, 10.0)   # beyond the horizon: the offset at 10 m
+    (1.0, 1.0)
+    """
+    a = min(max(start, 0.0), horizon)
+    b = min(max(end, a), horizon)
+    distances = [a, b]
+    if relative_curvature != 0.0:
+        vertex = -math.tan(relative_heading) / relative_curvature
+        if a < vertex < b:
+            distances.append(vertex)
+    offsets = [arc_offset(lateral_offset, relative_heading, relative_curvature, d) for d in distances]
+    return min(offsets), max(offsets)
 
 
 @dataclass(frozen=True)
@@ -265,6 +302,9 @@ class DriverState:
     own_evasions: set = field(default_factory=set)  # obstacles the driver committed to avoid itself
     following: bool = False                         # going along with the torque the wheel carries
     torque_quiet_since: float | None = None         # when the wheel's torque last fell quiet
+    felt_stiffness: tuple = (0.0, 0.0)              # fading integrals of -tau' theta' and theta'^2:
+    #                                                 the stiffness the external torque is felt to have
+    last_wheel_and_torque: tuple | None = None      # (wheel angle, external torque) of the last step
 
 
 class SyntheticDriver:
@@ -291,6 +331,11 @@ class SyntheticDriver:
         understeer gradient (rad per m/s^2), so that the steady lateral acceleration of a wheel
         angle theta at speed v is ``v^2 theta / (N (L + K v^2))``; the driver bounds its setpoint
         with it (``max_lateral_acceleration``).
+    road_half_width
+        Half the paved road's width (m): the room the driver sees beside an obstacle.
+    drivable_edges
+        Lateral offsets (m) of the right and left edges of what can be driven on (the outer edges
+        of the shoulders); a course that leaves them is not clear. Default: the paved road's.
     wheel_feel
         The passive feel of the wheel the driver trained on, ``(K_C, B, F, J_S)``: centering
         stiffness (N m/rad), damping (N m s/rad), friction (N m) and inertia (kg m^2). The driver
@@ -300,6 +345,7 @@ class SyntheticDriver:
     def __init__(self, params: DriverParams, *, lane_offset: float, centerline, vehicle_half_width: float,
                  road_half_width: float, rng: np.random.Generator, period: float = 0.01,
                  state: DriverState | None = None, vehicle_half_length: float = 2.4,
+                 drivable_edges: tuple[float, float] | None = None,
                  wheel_feel: tuple[float, float, float, float] = (CENTERING_STIFFNESS, 0.0, 0.0, WHEEL_INERTIA),
                  steering_response: tuple[float, float, float] = (16.0, 2.78, 0.0)):
         self.p = params
@@ -308,11 +354,17 @@ class SyntheticDriver:
         self.half_width = float(vehicle_half_width)
         self.half_length = float(vehicle_half_length)
         self.road_half_width = float(road_half_width)
+        right, left = (-self.road_half_width, self.road_half_width) if drivable_edges is None else drivable_edges
+        if not right < left:
+            raise InputError(f"drivable_edges must be (right, left) offsets in m with right < left, got "
+                             f"{drivable_edges!r}; pass Road.outer_edge_offsets or leave it None")
+        self.drivable_edges = (float(right), float(left))
         self.wheel_feel = tuple(float(v) for v in wheel_feel)
         self.steering_response = tuple(float(v) for v in steering_response)
         self.rng = rng
         self.period = period
-        self._course_memo = None  # (observation, its course): see _course
+        self._course_memo = None  # (observation, its course, the road's curvature): see _course
+        self._fade = (0.0, 1.0)   # (period, the stiffness estimate's forgetting factor over it)
         self.state = state if state is not None else DriverState(trust=params.trust_initial,
                                                                   expectancy=params.instructed_expectancy)
         # a new trial: the hands are on the wheel, nothing is pending, the two-point law restarts
@@ -324,6 +376,7 @@ class SyntheticDriver:
         s.arm, s.last_rate = _UNLOADED_ARM, None
         s.torque_noticed, s.following, s.torque_quiet_since = False, False, None
         s.torque_reacted, s.own_evasions = False, set()
+        s.felt_stiffness, s.last_wheel_and_torque = (0.0, 0.0), None
 
     # -- perception helpers ---------------------------------------------------------------
     def _onset_delay(self) -> float:
@@ -349,9 +402,10 @@ class SyntheticDriver:
         if memo is not None and memo[0] is obs:
             return memo[1]
         cl = self.centerline
+        road_curvature = cl.curvature_at(obs.station)
         course = (wrap_angle(obs.heading - cl.heading_at(obs.station)),
-                  obs.yaw_rate / max(obs.speed, 0.1) - cl.curvature_at(obs.station))
-        self._course_memo = (obs, course)
+                  obs.yaw_rate / max(obs.speed, 0.1) - road_curvature)
+        self._course_memo = (obs, course, road_curvature)
         return course
 
     def _predicted_offset_at(self, obs: DriverObservation, station: float) -> float:
@@ -360,6 +414,77 @@ class SyntheticDriver:
         it sees (yaw rate against the road's curvature); :func:`arc_offset`."""
         rel_heading, rel_curvature = self._course(obs)
         return arc_offset(obs.lateral_offset, rel_heading, rel_curvature, station - obs.station)
+
+    def _reach(self, speed: float) -> float:
+        """The largest wheel angle (rad) the vehicle answers at ``speed`` (m/s): the steady-state
+        response to the wheel at ``max_lateral_acceleration``, ``N a (L + K v^2) / v^2``."""
+        n_ratio, wheelbase, k_us = self.steering_response
+        v2 = max(speed, 1.0) ** 2
+        return n_ratio * self.p.max_lateral_acceleration * (wheelbase + k_us * v2) / v2
+
+    def _learn_stiffness(self, wheel: float, torque: float, dt: float) -> None:
+        """Update the driver's estimate of how stiff the external torque is (N m/rad).
+
+        As the wheel turns at ``dtheta/dt`` the external torque changes at ``dtau/dt``; a spring
+        towards a setpoint gives ``dtau/dt = -K_A dtheta/dt``. The driver's internal model of it
+        (Shadmehr & Mussa-Ivaldi 1994: people learn the dynamics of what they hold) is the
+        least-squares slope of the rates, ``K = integral(-tau' theta') / (integral(theta'^2) + prior)``
+        over the last ``stiffness_learning_time`` (exponential forgetting; rates, so that the
+        estimate does not depend on the driver's period), floored at 0. ``_STIFFNESS_PRIOR``
+        (0.25 rad^2/s) pulls it to 0 until the wheel has moved under the torque about as much as
+        0.5 rad/s for a second.
+        """
+        s = self.state
+        last = s.last_wheel_and_torque
+        s.last_wheel_and_torque = (wheel, torque)
+        if last is None:
+            return
+        d_wheel, d_torque = wheel - last[0], torque - last[1]
+        if self._fade[0] != dt:  # the period is fixed: exp once
+            self._fade = (dt, math.exp(-dt / self.p.stiffness_learning_time))
+        fade = self._fade[1]
+        sxy, sxx = s.felt_stiffness
+        s.felt_stiffness = (fade * sxy - d_torque * d_wheel / dt, fade * sxx + d_wheel * d_wheel / dt)
+
+    def felt_automation_stiffness(self) -> float:
+        """The stiffness the driver has learnt the external torque to have (N m/rad, >= 0)."""
+        sxy, sxx = self.state.felt_stiffness
+        return max(sxy / (sxx + _STIFFNESS_PRIOR), 0.0)
+
+    def _torque_led_course(self, obs: DriverObservation) -> tuple[float, float, float]:
+        """The course the wheel's torque leads to, relative to the road: heading (rad) and
+        curvature (1/m), and the wheel angle it leads to (rad).
+
+        The wheel angle the torque leads to is where the external torque balances the centering of
+        the wheel the driver knows ``K_C`` and its own arm, relaxed (``relaxed_grip`` of the
+        unloaded impedance ``K_r``), with the hands where they are ``theta_H``. The torque is felt
+        now, ``tau``, and is learnt to stiffen by ``K_A`` per rad of wheel it gains
+        (:meth:`felt_automation_stiffness`), so from the wheel angle ``theta`` it moves by the net
+        torque over the stiffness of all three::
+
+            theta_led = theta + (tau - K_C theta + K_r (theta_H - theta)) / (K_A + K_C + K_r),
+            |theta_led| <= reach
+
+        (the quasi-static balance of the wheel, damping, inertia and friction at rest; bounded by
+        what the vehicle answers, :meth:`_reach`). For a spring automation
+        ``tau = K_A (theta_A - theta)`` whose stiffness the driver has learnt, with the hands at
+        the wheel, ``theta_led = (K_A theta_A + K_r theta) / (K_A + K_C + K_r)``: the automation's
+        own target pulled back by the centering and the relaxed arm. The vehicle then turns at its steady-state curvature
+        ``theta_led / (N (L + K v^2))`` from the heading it has. Going along with the torque is
+        exactly this: relaxing the grip and letting the wheel go where it is pushed. A modelling
+        choice (no equation of the specification), ``docs/driver.md``.
+        """
+        k_c = self.wheel_feel[0]
+        k_r = _UNLOADED_ARM[0] * self.p.relaxed_grip
+        reach = self._reach(obs.speed)
+        wheel, s = obs.steering_angle, self.state
+        net = s.felt - k_c * wheel + k_r * (s.setpoint - wheel)
+        theta = wheel + net / (self.felt_automation_stiffness() + k_c + k_r)
+        theta = min(max(theta, -reach), reach)
+        n_ratio, wheelbase, k_us = self.steering_response
+        curvature = theta / (n_ratio * (wheelbase + k_us * max(obs.speed, 1.0) ** 2))
+        rel_heading, _ = self._course(obs)
+        return rel_heading, curvature - self._course_memo[2], theta
 
     def _choose_side(self, obs: DriverObservation, o: SeenObstacle) -> float:
         """+1 to pass on the left, -1 on the right: the side with road room, else the side the
@@ -467,6 +592,7 @@ class SyntheticDriver:
         s.last_time = obs.time
         felt = self._external_torque(obs, dt)
         felt = s.felt = felt if s.hands_on else 0.0  # nothing to feel with the hands off the wheel
+        self._learn_stiffness(obs.steering_angle, felt, dt)
         automation_acting = abs(felt) > 0.3 or obs.engaged_symbol
         s.automation_experienced = s.automation_experienced or automation_acting
 
@@ -599,25 +725,52 @@ class SyntheticDriver:
         farang = visual_angle(far_x, far_y, obs.x, obs.y, obs.heading)
         intended, _ = two_point_step(s.two_point, near, farang, dt, tp)
 
-        # conflict, graded: the driver compares the course the wheel is taking (an arc from
-        # heading and yaw rate, what it sees) with the path it intends. Firm while evading an
-        # obstacle its course would not clear; going along (following) a torque whose course
-        # clears every obstacle it sees ahead; with nothing in view, resisting in proportion to
-        # how far the course leaves the path it intends, less so the more it trusts the automation
+        # conflict, graded: the driver compares the path the wheel's torque leads to (what going
+        # along would give, _torque_led_course) with the path it intends, over its preview and
+        # against what it sees. Firm where the led path leaves the road, leads into an obstacle
+        # its own path clears, or does not pass an obstacle it is steering round on its own
+        # plan's side, and while returning from its own evasion; going along (following) where
+        # the led path clears every obstacle it sees ahead and stays on the road; otherwise
+        # resisting in proportion to how far the led path leaves the path it intends, less so
+        # the more it trusts the automation. (Before, the present course was judged: a driver
+        # holding a push kept that course straight, found it clear, and let the wheel go.)
         steering_round = list(s.avoiding)
         ahead = [o for o in visible.values() if o.station > obs.station]
+        horizon = tp.far_time * obs.speed
+        *led, led_wheel = self._torque_led_course(obs)
+        margin = 0.5 * p.evasion_margin
 
-        def clears(o):
-            return abs(self._predicted_offset_at(obs, o.station) - o.lateral_offset) \
-                > o.half_width + self.half_width + 0.5 * p.evasion_margin
+        def passes(o, side):
+            # the led path's swept offsets over the obstacle's length lie clear of it on ``side``
+            # (+1 left, -1 right, 0 either)
+            lo, hi = arc_offset_range(obs.lateral_offset, *led, o.station - o.half_width - obs.station,
+                                      o.station + o.half_width - obs.station, horizon)
+            reach = o.half_width + self.half_width + margin
+            left, right = lo > o.lateral_offset + reach, hi < o.lateral_offset - reach
+            return left if side > 0 else right if side < 0 else left or right
 
-        preview = obs.station + tp.far_time * obs.speed
-        departure = abs(self._predicted_offset_at(obs, preview) - self._intended_offset(preview))
+        def plan_clears(o):
+            return abs(self._intended_offset(o.station) - o.lateral_offset) > o.half_width + self.half_width + margin
+
+        # an obstacle it is steering round is cleared only on the side of its own plan (a torque
+        # taking it the other way round, at the vehicle's limit, is a conflict, not a way out);
+        # a torque that does not clear it but turns the wheel further to that side than the
+        # hands do is help, not a conflict; any other obstacle only if the led path passes it
+        # on either side
+        own = [o for k, o in visible.items() if k in s.avoiding and o.station > obs.station]
+        against = [o for o in own if not passes(o, s.avoiding[o.key][0])
+                   and s.avoiding[o.key][0] * (led_wheel - s.setpoint) < 0.0]
+        into = [o for o in ahead if o.key not in s.avoiding and not passes(o, 0.0)]
+        # the road up to the far side of the nearest obstacle ahead (it expects to steer again
+        # once past), else over the whole preview
+        road_to = min([horizon] + [o.station + o.half_width - obs.station for o in ahead])
+        lo, hi = arc_offset_range(obs.lateral_offset, *led, 0.0, road_to, horizon)
+        on_road = lo - self.half_width >= self.drivable_edges[0] and hi + self.half_width <= self.drivable_edges[1]
+        departure = abs(arc_offset(obs.lateral_offset, *led, horizon) - self._intended_offset(obs.station + horizon))
         unexplained = (1.0 - s.trust) * min(departure / p.conflict_tolerance, 1.0)
-        s.following = s.torque_reacted and (s.handed_over or (bool(ahead) and all(clears(o) for o in ahead)))
-        if steering_round:
-            own = [o for k, o in visible.items() if k in s.avoiding and o.station > obs.station]
-            conviction = 1.0 if not (own and all(clears(o) for o in own)) else (0.0 if s.following else unexplained)
+        s.following = s.torque_reacted and (s.handed_over or (bool(ahead) and on_road and not into and not against))
+        if not on_road or against or any(plan_clears(o) for o in into) or (steering_round and not own):
+            conviction = 1.0
         elif s.following:
             conviction = 0.0
         else:
@@ -647,9 +800,7 @@ class SyntheticDriver:
         wanted = new_sp
         new_sp = min(max(new_sp, obs.steering_angle - lead), obs.steering_angle + lead)
         # no further than the vehicle can answer (steady-state response to the wheel)
-        n_ratio, wheelbase, k_us = self.steering_response
-        v2 = max(obs.speed, 1.0) ** 2
-        reach = n_ratio * p.max_lateral_acceleration * (wheelbase + k_us * v2) / v2
+        reach = self._reach(obs.speed)
         new_sp = min(max(new_sp, -reach), reach)
         # the hands move at most max_setpoint_rate; the steering law keeps its own target, so
         # a sudden large correction (the near-point jump of a new evasion path) is carried

@@ -374,7 +374,8 @@ def _synthetic_driver(s: _Setting, params, state) -> DriverComponent:
     def make_driver(rng):
         return SyntheticDriver(params, lane_offset=s.scenario.lane_offset, centerline=s.centerline,
                                vehicle_half_width=0.5 * vehicle.width, vehicle_half_length=0.5 * vehicle.length,
-                               road_half_width=max(abs(lo), abs(hi)), rng=rng, period=s.period,
+                               road_half_width=max(abs(lo), abs(hi)), drivable_edges=s.road.outer_edge_offsets,
+                               rng=rng, period=s.period,
                                state=copy.deepcopy(state),
                                wheel_feel=(steering.centering_stiffness, steering.wheel_damping,
                                            steering.wheel_friction, steering.inertia),
