@@ -489,6 +489,7 @@ class EvasionController:
         self.trigger_reason: str = ""
         self._adversarial_done = False
         self.events: list[tuple[float, str]] = []
+        self._frenet_hint = -1  # the vehicle's last vertex interval: warm start of the projection
 
     def take_over(self, t: float = 0.0) -> None:
         """The driver pressed the button: full control back to the driver (3.2.6).
@@ -539,7 +540,13 @@ class EvasionController:
         """
         p = self.params
         cl = self.road.centerline
-        station, n = cl.to_frenet(float(x), float(y))
+        scalar = getattr(cl, "to_frenet_scalar", None)
+        if scalar is not None:
+            # warm-started at the last step's interval: a walk of a vertex or two instead of the
+            # global search of to_frenet, the same projection (a fifth of the Chapter 3 step's cost)
+            station, n, self._frenet_hint = scalar(float(x), float(y), self._frenet_hint)
+        else:
+            station, n = cl.to_frenet(float(x), float(y))
         station, n = float(station), float(n)
         if self.mode is not EvasionMode.EVADING:
             # also from the take-over request: while it still holds the wheel, the automation
