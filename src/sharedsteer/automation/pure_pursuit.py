@@ -540,14 +540,9 @@ class EvasionController:
         """
         p = self.params
         cl = self.road.centerline
-        scalar = getattr(cl, "to_frenet_scalar", None)
-        if scalar is not None:
-            # warm-started at the last step's interval: a walk of a vertex or two instead of the
-            # global search of to_frenet, the same projection (a fifth of the Chapter 3 step's cost)
-            station, n, self._frenet_hint = scalar(float(x), float(y), self._frenet_hint)
-        else:
-            station, n = cl.to_frenet(float(x), float(y))
-        station, n = float(station), float(n)
+        # warm-started at the last step's interval: a walk of a vertex or two instead of the global
+        # search of to_frenet, the same projection (a fifth of the Chapter 3 step's cost)
+        station, n, self._frenet_hint = cl.to_frenet_scalar(float(x), float(y), self._frenet_hint)
         if self.mode is not EvasionMode.EVADING:
             # also from the take-over request: while it still holds the wheel, the automation
             # evades a new obstacle (a driver who has not pressed the button yet is not steering)

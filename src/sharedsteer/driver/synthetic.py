@@ -415,12 +415,16 @@ class SyntheticDriver:
         rel_heading, rel_curvature = self._course(obs)
         return arc_offset(obs.lateral_offset, rel_heading, rel_curvature, station - obs.station)
 
+    def _wheel_per_curvature(self, speed: float) -> float:
+        """Wheel angle (rad) per unit of steady path curvature (1/m) at ``speed`` (m/s), floored at
+        1 m/s: the steady-state steering response ``N (L + K v^2)`` (``steering_response``)."""
+        n_ratio, wheelbase, k_us = self.steering_response
+        return n_ratio * (wheelbase + k_us * max(speed, 1.0) ** 2)
+
     def _reach(self, speed: float) -> float:
         """The largest wheel angle (rad) the vehicle answers at ``speed`` (m/s): the steady-state
         response to the wheel at ``max_lateral_acceleration``, ``N a (L + K v^2) / v^2``."""
-        n_ratio, wheelbase, k_us = self.steering_response
-        v2 = max(speed, 1.0) ** 2
-        return n_ratio * self.p.max_lateral_acceleration * (wheelbase + k_us * v2) / v2
+        return self.p.max_lateral_acceleration * self._wheel_per_curvature(speed) / max(speed, 1.0) ** 2
 
     def _learn_stiffness(self, wheel: float, torque: float, dt: float) -> None:
         """Update the driver's estimate of how stiff the external torque is (N m/rad).
@@ -481,8 +485,7 @@ class SyntheticDriver:
         net = s.felt - k_c * wheel + k_r * (s.setpoint - wheel)
         theta = wheel + net / (self.felt_automation_stiffness() + k_c + k_r)
         theta = min(max(theta, -reach), reach)
-        n_ratio, wheelbase, k_us = self.steering_response
-        curvature = theta / (n_ratio * (wheelbase + k_us * max(obs.speed, 1.0) ** 2))
+        curvature = theta / self._wheel_per_curvature(obs.speed)
         rel_heading, _ = self._course(obs)
         return rel_heading, curvature - self._course_memo[2], theta
 
