@@ -11,7 +11,7 @@ two plants:
   ``--servo-rate`` rad/s (``automation.closed_loop.run_evasion``), no wheel at all.
 
 It reports the tracking error of the vehicle's lateral offset against the path over the evasion
-(RMS and largest, m), the peak excursion (m, the path's is 4.70 m), and for the rig the peak
+(RMS and largest, m), the peak excursion (m, beside the path's own peak), and for the rig the peak
 wheel angle and rate. Nothing here looks at hits, torques of drivers or any published number of
 3.3. Prints JSON.
 
@@ -111,8 +111,11 @@ def main(argv=None) -> None:
         key = r["plant"] if r["plant"] == "rig" else f"ideal_servo_{r['servo_rate_rad_s']:g}"
         if key not in best or r["tracking_error_rms_m"] < best[key]["tracking_error_rms_m"]:
             best[key] = r
+    from sharedsteer.automation.pure_pursuit import EvasionPath
+
     print(json.dumps({"rows": rows, "best_look_ahead_m": {k: v["look_ahead_m"] for k, v in best.items()},
-                      "spec_look_ahead_m": 3.0}, indent=1))
+                      "spec_look_ahead_m": 3.0, "path_peak_offset_m": float(EvasionPath.shipped().offset.max())},
+                     indent=1))
 
 
 if __name__ == "__main__":

@@ -76,6 +76,18 @@ def test_clearance_sign_agrees_with_collides_and_gap_with_brute_force(rng):
         assert gap[k] <= brute + 1e-9 and brute - gap[k] < 5e-3
 
 
+
+def test_one_pose_clearance_kernel_agrees_with_the_array_path(rng):
+    # the world's hit test calls clearance with one pose per step (the compiled kernel); the
+    # metrics call it on whole trajectories (numpy): two implementations of one minimisation
+    for _ in range(400):
+        e = EllipseObstacle(rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(0.1, 3.0),
+                            rng.uniform(0.1, 3.0), rng.uniform(-3.2, 3.2))
+        x, y, h = rng.uniform(-7, 7), rng.uniform(-7, 7), rng.uniform(-3.2, 3.2)
+        one = clearance(e, x, y, h, L, W, center_ahead=0.3)
+        assert one.shape == ()
+        assert float(one) == pytest.approx(float(clearance(e, [x], [y], [h], L, W, center_ahead=0.3)[0]), abs=1e-9)
+
 def test_expanded_circle_any_heading_is_exact():
     cyl = CircleObstacle(2.0, 3.0, 1.0)
     grown = expanded(cyl, L, W)

@@ -113,11 +113,14 @@ def test_an_evasion_the_scheme_never_granted_ends_with_its_path(tmp_path):
     # Manual Driving computes the automation's setpoint (the Driver Lag of 3.2.7 needs it) but
     # never engages it: with nobody to hand the wheel back to, the controller goes off at the
     # end of its path and its setpoint returns to 0. A scheme that engaged it keeps the lane
-    # centre and waits on the take-over request until the button
+    # centre and waits on the take-over request until the button. The engaged scheme runs with
+    # the hands off: what is tested is the controller's states, and a driver who holds the
+    # vehicle off the centre after its evasion delays the request past the run's end (seed 0,
+    # Coupled Low, regenerated path: 0.5 m off the centre for 7 s; docs/virtual-studies.md)
     logs = {}
-    for scheme in ("manual", "coupled_low"):
+    for scheme, driver in (("manual", "synthetic"), ("coupled_low", "none")):
         out = tmp_path / f"{scheme}.parquet"
-        build_run("ch3", scheme=scheme, seed=0, out=out, duration=25.0).run()
+        build_run("ch3", scheme=scheme, seed=0, out=out, duration=25.0, driver=driver).run()
         logs[scheme] = read_log(out)
     events = {scheme: [e for e in log.channel("event") if e] for scheme, log in logs.items()}
     manual = ";".join(events["manual"])

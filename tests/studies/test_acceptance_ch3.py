@@ -25,9 +25,10 @@ def test_hits_with_intended_automation_fall_as_automation_authority_rises(ch3):
     assert manual > low > high >= dec
 
 
-@pytest.mark.xfail(strict=False, reason="not reproduced since the pilot-run reference path (peak 4.7 m, front-axle "
-                                        "pure pursuit): the adversarial swerve beats Coupled Low drivers too "
-                                        "(1/1 hits in each group, 8 participants, seed 0); docs/virtual-studies.md")
+@pytest.mark.xfail(strict=False, reason="not reproduced: the adversarial swerve beats Coupled Low drivers too "
+                                        "(8/8 in every group at 64 participants, seeds 0-2: the pure pursuit's "
+                                        "setpoint runs to the steering lock against a driver who holds, 5.96 N m/rad "
+                                        "x 9 rad); docs/virtual-studies.md")
 def test_hits_with_adversarial_automation_rise_as_driver_authority_falls(ch3):
     low, high, dec = (_rate(ch3[s, "adversarial"]) for s in ("coupled_low", "coupled_high", "decoupled"))
     assert dec >= high > low

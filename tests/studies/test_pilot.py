@@ -1,10 +1,14 @@
 """The Chapter 3 pilot run that makes the automation's reference path (spec 3.2.3)."""
 
 import dataclasses
+import importlib.metadata
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from sharedsteer.automation.pure_pursuit import EvasionPath
 from sharedsteer.errors import InputError
 from sharedsteer.scenarios.obstacle_kinds import OBSTACLE_KINDS
 from sharedsteer.scenarios.scenario import ObstacleSpec
@@ -80,3 +84,19 @@ def test_pilot_path_is_the_logged_path_after_the_obstacle_stopped(tmp_path):
         paths.append(np.interp(s0 + path.distance, log.data["station"], log.data["lateral_offset"] + 2.0))
     np.testing.assert_allclose(path.offset[:-1], np.mean(paths, axis=0)[:-1], atol=1e-9)
     assert np.max(path.offset) > 1.0  # an evasion to the left of the lane
+
+
+@pytest.mark.slow
+def test_shipped_reference_path_is_the_pilot_run_of_the_current_driver_model(tmp_path):
+    # the shipped path is a product of the synthetic drivers (3.2.3): a driver change that is not
+    # followed by a rerun of benchmarks/pilot_reference_path.py leaves the automation following the
+    # paths of drivers that no longer exist (it happened: 20 driver commits, 0.3 m at the stop
+    # against 0.01 m from the drivers of the time)
+    recorded = json.loads((Path(__file__).resolve().parents[1] / "data" / "run_digests.json").read_text())["stack"]
+    stack = {n: importlib.metadata.version(n) for n in recorded}
+    if stack != recorded:
+        pytest.skip(f"the shipped path was made with {recorded}; this environment has {stack}")
+    path, _ = run_pilot(tmp_path, PilotDesign(), seed=0)
+    shipped = EvasionPath.shipped()
+    np.testing.assert_allclose(shipped.distance, path.distance, atol=1e-3)
+    np.testing.assert_allclose(shipped.offset, path.offset, atol=1e-5)  # the CSV keeps 6 decimals

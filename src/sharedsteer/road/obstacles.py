@@ -47,6 +47,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from sharedsteer.errors import InputError, require_finite, require_in, require_positive
@@ -231,6 +232,64 @@ def collides(obstacle: Obstacle, x, y, heading, vehicle_length: float, vehicle_w
     return origin_inside | np.any(d2 <= 1.0, axis=-1)
 
 
+_GRID_SIZE = 180  # 2 deg: the direction grid of the support-function minimum (module docstring)
+_GOLDEN_PASSES = 45  # bracket 2 * step * 0.618**45 < 1e-10 rad; one new evaluation per pass
+_REFINED_MINIMA = 4  # overlapping shapes give one local minimum per flat side of the difference set
+
+
+@numba.njit(cache=True)
+def _support_sum(theta, dx, dy, c, s, hl, hw, e11, e12, e22):
+    ux, uy = math.cos(theta), math.sin(theta)
+    return (ux * dx + uy * dy + hl * abs(ux * c + uy * s) + hw * abs(-ux * s + uy * c)
+            + math.sqrt(e11 * ux * ux + 2 * e12 * ux * uy + e22 * uy * uy))
+
+
+@numba.njit(cache=True)
+def _ellipse_clearance_point(dx, dy, c, s, hl, hw, e11, e12, e22):
+    """:func:`clearance` of one pose against an ellipse, compiled: the same grid, the same four
+    lowest local minima and the same golden-section passes as the array path (the world's hit
+    test calls it every control step)."""
+    n = _GRID_SIZE
+    step = 2.0 * math.pi / n
+    f = np.empty(n)
+    for i in range(n):
+        f[i] = _support_sum(i * step, dx, dy, c, s, hl, hw, e11, e12, e22)
+    fmin = f.min()
+    # the four lowest local minima of the grid (a local minimum is <= both neighbours, cyclically)
+    picked = np.full(_REFINED_MINIMA, -1)
+    for k in range(_REFINED_MINIMA):
+        best, best_f = -1, np.inf
+        for i in range(n):
+            if f[i] <= f[i - 1] and f[i] <= f[(i + 1) % n] and f[i] < best_f:
+                taken = False
+                for j in range(k):
+                    if picked[j] == i:
+                        taken = True
+                if not taken:
+                    best, best_f = i, f[i]
+        if best < 0:
+            break
+        picked[k] = best
+        g = 0.5 * (math.sqrt(5.0) - 1.0)
+        lo, hi = best * step - step, best * step + step
+        x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
+        f1 = _support_sum(x1, dx, dy, c, s, hl, hw, e11, e12, e22)
+        f2 = _support_sum(x2, dx, dy, c, s, hl, hw, e11, e12, e22)
+        for _ in range(_GOLDEN_PASSES):
+            if f1 < f2:  # the minimum lies in [lo, x2]
+                hi = x2
+                x2, f2 = x1, f1
+                x1 = hi - g * (hi - lo)
+                f1 = _support_sum(x1, dx, dy, c, s, hl, hw, e11, e12, e22)
+            else:
+                lo = x1
+                x1, f1 = x2, f2
+                x2 = lo + g * (hi - lo)
+                f2 = _support_sum(x2, dx, dy, c, s, hl, hw, e11, e12, e22)
+        fmin = min(fmin, f1, f2)
+    return -fmin
+
+
 def clearance(obstacle: Obstacle, x, y, heading, vehicle_length: float, vehicle_width: float, *,
               center_ahead: float = 0.0):
     """Signed distance (m) between the vehicle footprint and the obstacle at each sample.
@@ -277,6 +336,9 @@ def clearance(obstacle: Obstacle, x, y, heading, vehicle_length: float, vehicle_
     e11 = a * a * co * co + b * b * so * so  # E = R diag(a^2, b^2) R^T
     e12 = (a * a - b * b) * co * so
     e22 = a * a * so * so + b * b * co * co
+    if cx.ndim == 0:  # one pose (the world's hit test, every step): the compiled kernel
+        return np.asarray(_ellipse_clearance_point(float(cx - ox), float(cy - oy), float(c), float(s),
+                                                   hl, hw, e11, e12, e22))
     dx = (cx - ox)[..., None]
     dy = (cy - oy)[..., None]
     cc, ss = c[..., None], s[..., None]
@@ -286,19 +348,19 @@ def clearance(obstacle: Obstacle, x, y, heading, vehicle_length: float, vehicle_
         return (ux * dx + uy * dy + hl * np.abs(ux * cc + uy * ss) + hw * np.abs(-ux * ss + uy * cc)
                 + np.sqrt(e11 * ux * ux + 2 * e12 * ux * uy + e22 * uy * uy))
 
-    grid = np.linspace(0.0, 2 * np.pi, 180, endpoint=False)
+    grid = np.linspace(0.0, 2 * np.pi, _GRID_SIZE, endpoint=False)
     step = grid[1] - grid[0]
     f = support_sum(grid)
     # Overlapping shapes give one local minimum per flat side of the difference set (a kink of f),
     # so refine the four lowest local minima of the grid, not only the lowest grid value.
     local = (f <= np.roll(f, 1, axis=-1)) & (f <= np.roll(f, -1, axis=-1))
-    order = np.argsort(np.where(local, f, np.inf), axis=-1)[..., :4]
+    order = np.argsort(np.where(local, f, np.inf), axis=-1)[..., :_REFINED_MINIMA]
     best = grid[order]
     lo, hi = best - step, best + step
     g = 0.5 * (math.sqrt(5.0) - 1.0)
     x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
     f1, f2 = support_sum(x1), support_sum(x2)
-    for _ in range(45):  # bracket 2 * step * 0.618**45 < 1e-10 rad; one new evaluation per pass
+    for _ in range(_GOLDEN_PASSES):
         left = f1 < f2  # the minimum lies in [lo, x2]
         hi = np.where(left, x2, hi)
         lo = np.where(left, lo, x1)
