@@ -790,8 +790,11 @@ class SyntheticDriver:
         onset = abs(felt - s.last_felt_torque) / dt
         s.last_felt_torque = felt
         target = min(1.0, target + p.startle_gain * onset * (1.0 - s.familiarity))
-        if s.following and not steering_round:
-            target = 0.0  # going along with the wheel: the voluntary relaxation overrides
+        if s.following:
+            # going along with the wheel: the voluntary relaxation overrides, also for a driver
+            # steering round an obstacle of its own whose led path passes it on its side (before,
+            # that driver kept a load-stiffened arm and pushed back on the help)
+            target = 0.0
         tau = p.co_contraction_time if target > s.co_contraction else p.relax_time
         s.co_contraction += (target - s.co_contraction) * min(dt / tau, 1.0)
 
@@ -830,7 +833,7 @@ class SyntheticDriver:
         # (the external torque it holds against, as in Pick & Cole's torque-offset experiment;
         # not its own effort, which would feed back on itself through the stiffness)
         s.held_load += (abs(felt) - s.held_load) * min(dt / p.load_time, 1.0)
-        if s.following and not steering_round:
+        if s.following:
             # yielding by relaxing the grip (3.2.4): below the unloaded impedance
             k_h, b_h = arm_impedance(0.0)
             k_h, b_h = k_h * p.relaxed_grip, b_h * p.relaxed_grip
