@@ -8,6 +8,7 @@ import pytest
 
 from sharedsteer.driver.synthetic import (DriverObservation, DriverParams, DriverState, SeenObstacle,
                                           SyntheticDriver, arc_offset_range, draw_participant)
+from sharedsteer.models.arm import arm_impedance
 from sharedsteer.road.centerline import Arc, Centerline, Straight
 
 LINE = Centerline.from_segments([Straight(2000.0)])
@@ -430,6 +431,28 @@ def test_no_fight_while_the_pushed_path_clears_the_obstacle_being_passed():
     assert out["in_line"][1] > 0.3 and out["clear"][1] < 0.1  # co-contraction against the push
     assert out["in_line"][0].arm_stiffness > out["clear"][0].arm_stiffness
 
+
+
+def test_a_driver_steering_round_its_obstacle_relaxes_its_grip_when_the_push_helps():
+    # the driver has begun its own evasion to the left of an obstacle 20 m ahead; the automation
+    # pushes the wheel the same way, harder (6 N m, the wheel turning left at 0.5 rad/s). That is
+    # help: the driver goes along and, going along, relaxes its grip (3.2.4) below the unloaded
+    # arm, with no co-contraction. Before session 13 it kept the arm of a driver holding a load
+    # (K_H of Pick & Cole at 6 N m, about 4x stiffer) and pushed back on the help
+    p = DriverParams(reaction_sigma=1e-6, evidence_gain=1e-6)
+    o = SeenObstacle(key=0, station=120.0, lateral_offset=0.0, half_width=0.5)
+    d = SyntheticDriver(p, lane_offset=0.0, centerline=LINE, vehicle_half_width=1.0, road_half_width=4.0,
+                        drivable_edges=(-10.0, 10.0), rng=np.random.default_rng(0), state=DriverState(trust=0.5))
+    d.state.seen[0] = 0.0
+    d.state.avoiding[0] = (1.0, 2.3, 90.0, 120.0, 116.0, 123.0, 0.0, 20.0)
+    for k in range(100):
+        a = d.act(_obs(k * 0.01, 100.0, obstacles=(o,), steering_angle=0.5 * k * 0.01, steering_rate=0.5,
+                       felt_torque=6.0))
+    assert d.state.following and d.state.avoiding
+    assert a.arm_stiffness == pytest.approx(3.8 * p.relaxed_grip, rel=0.05)
+    assert d.state.co_contraction < 0.05
+    loaded, _ = arm_impedance(6.0)
+    assert a.arm_stiffness < 0.3 * loaded
 
 def test_with_an_acting_automation_a_trusting_driver_commits_later_and_takes_over_with_the_button():
     # an obstacle 40 m ahead on the lane centre, the vehicle held straight: with "automation
