@@ -321,13 +321,8 @@ def test_nmpc_process_death_enters_the_safe_state(tmp_path):
     assert (df.planner_status[df.time > 0.5] != "").all()
 
 
-def test_drive_cli_with_the_emulator(tmp_path, emulator):
-    import socket
-
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
+def test_drive_cli_with_the_emulator(tmp_path, emulator, udp_port):
+    port = udp_port
     emulator(port)
     out = tmp_path / "drive.parquet"
     r = subprocess.run([sys.executable, "-m", "sharedsteer.cli.main", "scenario", "drive", "--scheme", "coupled_high", "--wheel",

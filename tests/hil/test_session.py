@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import sqlite3
 import subprocess
 import sys
@@ -45,14 +44,6 @@ def test_survey_answers_are_checked():
     assert len(SURVEY_ITEMS) == 4
 
 
-def _free_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 def _status(db):
     try:
         with sqlite3.connect(db) as c:
@@ -61,13 +52,13 @@ def _status(db):
         return {}
 
 
-def test_kill_mid_trial_and_resume_at_the_interrupted_trial(tmp_path):
+def test_kill_mid_trial_and_resume_at_the_interrupted_trial(tmp_path, udp_port):
     study = tmp_path / "pilot.toml"
     study.write_text(STUDY)
     answers = tmp_path / "answers.json"
     answers.write_text(json.dumps(ANSWERS))
     out = tmp_path / "study"
-    port = _free_port()
+    port = udp_port
     emu = subprocess.Popen([sys.executable, "-m", "sharedsteer.cli.main", "rig", "emulate", "--port", str(port),
                             "--duration", "120", "--amplitude", "0.1"], stdout=subprocess.DEVNULL)
     cmd = [sys.executable, "-m", "sharedsteer.cli.main", "study", "session", str(study), "--out", str(out), "--wheel", "udp",
