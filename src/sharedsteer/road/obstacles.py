@@ -256,21 +256,14 @@ def _ellipse_clearance_point(dx, dy, c, s, hl, hw, e11, e12, e22):
         f[i] = _support_sum(i * step, dx, dy, c, s, hl, hw, e11, e12, e22)
     fmin = f.min()
     # the four lowest local minima of the grid (a local minimum is <= both neighbours, cyclically)
-    picked = np.full(_REFINED_MINIMA, -1)
-    for k in range(_REFINED_MINIMA):
-        best, best_f = -1, np.inf
-        for i in range(n):
-            if f[i] <= f[i - 1] and f[i] <= f[(i + 1) % n] and f[i] < best_f:
-                taken = False
-                for j in range(k):
-                    if picked[j] == i:
-                        taken = True
-                if not taken:
-                    best, best_f = i, f[i]
-        if best < 0:
+    local = np.full(n, np.inf)
+    for i in range(n):
+        if f[i] <= f[i - 1] and f[i] <= f[(i + 1) % n]:
+            local[i] = f[i]
+    g = 0.5 * (math.sqrt(5.0) - 1.0)
+    for best in np.argsort(local)[:_REFINED_MINIMA]:
+        if local[best] == np.inf:
             break
-        picked[k] = best
-        g = 0.5 * (math.sqrt(5.0) - 1.0)
         lo, hi = best * step - step, best * step + step
         x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
         f1 = _support_sum(x1, dx, dy, c, s, hl, hw, e11, e12, e22)
