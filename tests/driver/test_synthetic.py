@@ -454,6 +454,27 @@ def test_a_driver_steering_round_its_obstacle_relaxes_its_grip_when_the_push_hel
     loaded, _ = arm_impedance(6.0)
     assert a.arm_stiffness < 0.3 * loaded
 
+def test_an_evasion_of_its_own_costs_trust_only_where_the_felt_torque_does_not_steer_round():
+    # an obstacle 15 m ahead on the lane centre, the vehicle heading straight at it, the driver
+    # registering it and committing to its own evasion while a torque acts on the wheel. A
+    # torque whose path passes the obstacle (6 N m: 3.4 m left at it) is an automation that
+    # responds: trust is kept. One that does not (2 N m: 1.1 m left, into it) is a non-response:
+    # trust falls by trust_loss. (Before session 14 both cost trust: in Chapter 3, where the
+    # automation starts as the obstacle stops, two obstacles took a driver's trust to 0)
+    p = DriverParams(reaction_sigma=1e-6)
+    o = SeenObstacle(key=0, station=115.0, lateral_offset=0.0, half_width=1.0)
+    for torque, lost in ((6.0, 0.0), (2.0, p.trust_loss)):
+        d = SyntheticDriver(p, lane_offset=0.0, centerline=LINE, vehicle_half_width=1.0, road_half_width=4.0,
+                            drivable_edges=(-10.0, 10.0), rng=np.random.default_rng(0), state=DriverState(trust=0.6))
+        for k in range(250):
+            t = k * 0.01
+            d.act(_obs(t, 100.0, obstacles=(o,), steering_angle=0.5 * t, steering_rate=0.5, felt_torque=torque))
+            if d.state.avoiding:
+                break
+        assert d.state.avoiding, "the driver never committed"
+        assert d.state.trust == pytest.approx(0.6 - lost)
+
+
 def test_with_an_acting_automation_a_trusting_driver_commits_later_and_takes_over_with_the_button():
     # an obstacle 40 m ahead on the lane centre, the vehicle held straight: with "automation
     # engaged" lit the evidence accumulates 1 + c trust times more slowly (complacency), and the

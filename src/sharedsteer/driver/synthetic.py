@@ -489,6 +489,20 @@ class SyntheticDriver:
         rel_heading, _ = self._course(obs)
         return rel_heading, curvature - self._course_memo[2], theta
 
+    def _led_path_passes(self, obs: DriverObservation, led: tuple[float, float], o: SeenObstacle,
+                         side: float) -> bool:
+        """Whether the path the wheel's torque leads to passes ``o`` on ``side`` (+1 left, -1 right,
+        0 either): its swept offsets over the obstacle's length (:func:`arc_offset_range` of the
+        course ``led``, heading and curvature from :meth:`_torque_led_course`, held over the
+        far-point preview) lie clear of the obstacle by half its width, half the vehicle's and
+        half the evasion margin (m)."""
+        horizon = self.p.two_point.far_time * obs.speed
+        lo, hi = arc_offset_range(obs.lateral_offset, *led, o.station - o.half_width - obs.station,
+                                  o.station + o.half_width - obs.station, horizon)
+        reach = o.half_width + self.half_width + 0.5 * self.p.evasion_margin
+        left, right = lo > o.lateral_offset + reach, hi < o.lateral_offset - reach
+        return left if side > 0 else right if side < 0 else left or right
+
     def _choose_side(self, obs: DriverObservation, o: SeenObstacle) -> float:
         """+1 to pass on the left, -1 on the right: the side with road room, else the side the
         vehicle is already heading or being pushed to."""
@@ -675,8 +689,12 @@ class SyntheticDriver:
                 del s.evidence[key]
                 s.avoiding[key] = self._plan_evasion(obs, o)
                 s.own_evasions.add(key)
-                if automation_acting:
-                    # it had to act itself although the automation was in charge: a non-response
+                if automation_acting and not self._led_path_passes(obs, self._torque_led_course(obs)[:2], o, 0.0):
+                    # it had to act itself although the automation was in charge, and the torque
+                    # on the wheel does not take the vehicle round the obstacle: a non-response.
+                    # (Before, every evasion committed while the automation acted counted, also
+                    # one the torque was already steering round: in Chapter 3 the automation
+                    # starts as the obstacle stops, so two obstacles took a driver's trust to 0)
                     s.trust = max(0.0, s.trust - p.trust_loss)
                     s.authority_time = 0.0
                 if obs.engaged_symbol:
@@ -744,13 +762,7 @@ class SyntheticDriver:
         margin = 0.5 * p.evasion_margin
 
         def passes(o, side):
-            # the led path's swept offsets over the obstacle's length lie clear of it on ``side``
-            # (+1 left, -1 right, 0 either)
-            lo, hi = arc_offset_range(obs.lateral_offset, *led, o.station - o.half_width - obs.station,
-                                      o.station + o.half_width - obs.station, horizon)
-            reach = o.half_width + self.half_width + margin
-            left, right = lo > o.lateral_offset + reach, hi < o.lateral_offset - reach
-            return left if side > 0 else right if side < 0 else left or right
+            return self._led_path_passes(obs, led, o, side)
 
         def plan_clears(o):
             return abs(self._intended_offset(o.station) - o.lateral_offset) > o.half_width + self.half_width + margin
