@@ -183,3 +183,31 @@ def test_the_automation_a_run_builds_is_the_one_automation_kind_names(tmp_path, 
     assert automation_kind(scheme, sc) == kind
     run = build_run(scenario, scheme=scheme, out=tmp_path / "r.parquet", duration=1.0)
     assert ("automation" in run.components) == (kind is not None)
+
+
+def test_a_manual_driver_feels_no_torque_from_outside(monkeypatch):
+    # the plant reports the wheel's acceleration at each exchange and the run wires it to the
+    # driver: with no automation torque (Manual Driving, the silent automation of 3.3.2) the
+    # external torque the driver makes out is nil at every step, stick and reversal instants
+    # of an evasion included (differencing the rate gave up to 1.37 N m there, over the 1 N m
+    # haptic threshold); the same spy in Coupled High sees the automation's torque
+    # (tests/sim/test_plant.py checks that it is the motor's command)
+    from sharedsteer.driver.synthetic import SyntheticDriver
+
+    felt = []
+    original = SyntheticDriver._external_torque
+
+    def spy(self, obs, dt):
+        felt.append((obs.time, original(self, obs, dt), obs.steering_rate))
+        return felt[-1][1]
+
+    monkeypatch.setattr(SyntheticDriver, "_external_torque", spy)
+    build_run("ch3", scheme="manual", seed=0, duration=25.0).run()
+    torques = np.array([f for _, f, _ in felt])
+    rates = np.array([r for _, _, r in felt])
+    assert len(torques) > 2000 and np.abs(rates).max() > 1.0  # an evasion was steered
+    assert np.abs(torques).max() < 1e-9
+    felt.clear()
+    build_run("ch3", scheme="coupled_high", seed=0, duration=25.0).run()
+    torques = np.array([f for _, f, _ in felt])
+    assert np.abs(torques).max() > 1.0  # the automation steered

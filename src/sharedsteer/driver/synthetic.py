@@ -242,6 +242,8 @@ class DriverObservation:
     hand_torque: float | None = None      # torque the wheel exerts on the hands, -tau_H (N m); when
     #                                       given, felt_torque is ignored and the driver makes out the
     #                                       external torque from it with its feel of the wheel
+    steering_acceleration: float | None = None  # the wheel's acceleration the hands feel with it (rad/s^2);
+    #                                       None: made out from the change of steering_rate
     obstacles: Sequence[SeenObstacle] = ()
     take_over_request: bool = False
     beep: bool = False
@@ -532,14 +534,26 @@ class SyntheticDriver:
 
         Its hands feel ``-tau_H``; what the wheel it trained on needs for the motion it feels
         (inertia, centering, damping, friction: ``wheel_feel``) is expected, the rest is external:
-        ``J ddtheta + hand_torque + K_C theta + B dtheta + F tanh(dtheta / 0.02)``. In a quasi-static
-        hold this is the motor's automation torque.
+        ``J ddtheta + hand_torque + K_C theta + B dtheta + F tanh(dtheta / 0.02)``, every term at the
+        instant of the observation. With a feel that matches the wheel this is the motor's automation
+        torque (and any road feedback beyond K_C); in a quasi-static hold, whatever the feel.
+
+        The acceleration is the wheel's at that instant (``steering_acceleration``, which the
+        virtual plant reports); only without it is it made out from the change of the rate over
+        the last period. That difference is an average over the period set against the other
+        terms' values at its end: at the instants where friction stops or reverses the wheel it
+        differs by 2-4 N m, and a Manual Driving driver with no automation at all made out up to
+        1.37 N m of "external" torque (above the 1 N m haptic threshold in 99 of the 120,000
+        steps of the seed-0 pilot; ``docs/virtual-studies.md``, session 15).
         """
         if obs.hand_torque is None:
             return obs.felt_torque
         k_c, b, f, j = self.wheel_feel
         s = self.state
-        acc = 0.0 if s.last_rate is None else (obs.steering_rate - s.last_rate) / dt
+        if obs.steering_acceleration is not None:
+            acc = obs.steering_acceleration
+        else:
+            acc = 0.0 if s.last_rate is None else (obs.steering_rate - s.last_rate) / dt
         s.last_rate = obs.steering_rate
         return (j * acc + obs.hand_torque + k_c * obs.steering_angle + b * obs.steering_rate
                 + f * math.tanh(obs.steering_rate / FRICTION_VELOCITY))

@@ -67,6 +67,8 @@ __all__ = [
     "steering_acceleration",
     "saturate_motor_torque",
     "road_wheel_angle",
+    "wheel_acceleration_model",
+    "wheel_acceleration",
     "steering_step_model",
     "steering_step",
     "wheel_energy",
@@ -425,6 +427,56 @@ def road_wheel_angle(decoupled, steering_angle, automation_command, steering_rat
 
 
 @model_function
+def wheel_acceleration_model(angle, rate, driver_setpoint, driver_setpoint_rate, arm_stiffness,
+                             arm_damping, motor_torque, road_feedback_torque, params_kernel):
+    """The wheel's angular acceleration ddtheta_S (rad/s^2) in a state, eq. 3.4 with the rig's terms.
+
+    ``J ddtheta_S = tau_A + tau_H + tau_C - B_S dtheta_S - F tanh(dtheta_S / v_F)``, where the
+    motor renders the automation torque together with the road feedback and saturates on their
+    sum (``steering_step_model``). This is the one definition of the wheel's acceleration: the
+    integrator steps with it, and the plant reports it at each exchange instant, so that what a
+    driver's internal model of the wheel subtracts (inertia, centering, damping, friction) is
+    evaluated at one instant (``driver.synthetic.SyntheticDriver._external_torque``).
+
+    Parameters
+    ----------
+    angle, rate : float
+        theta_S (rad), dtheta_S (rad/s).
+    driver_setpoint, driver_setpoint_rate : float
+        theta_H (rad), dtheta_H (rad/s).
+    arm_stiffness, arm_damping : float
+        K_H (N m/rad), B_H (N m s/rad).
+    motor_torque : float
+        Automation torque commanded to the motor (N m).
+    road_feedback_torque : float
+        Extra road feedback on the wheel (N m), added to ``-K_C theta_S``.
+    params_kernel : NamedTuple
+        ``as_kernel(SteeringParams(...))``.
+
+    Returns
+    -------
+    float
+        ddtheta_S (rad/s^2).
+
+    Examples
+    --------
+    >>> from sharedsteer.params import as_kernel
+    >>> k = as_kernel(SteeringParams())
+    >>> round(wheel_acceleration_model(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.42, 0.0, k), 6)  # 1.42 N m / 0.142 kg m^2
+    10.0
+    """
+    p = params_kernel
+    tau_h = arm_torque(arm_stiffness, arm_damping, driver_setpoint, driver_setpoint_rate,
+                       angle, rate)
+    tau_road = centering_torque(p.centering_stiffness, angle) + road_feedback_torque
+    # the automation's share after the one motor saturates on automation + road feedback
+    tau_a = saturate_motor_torque(motor_torque + tau_road, p.motor_torque_limit) - tau_road
+    inertia = p.wheel_inertia + p.arm_inertia
+    return (steering_acceleration(tau_a, tau_h, tau_road, inertia, p.wheel_damping, rate)
+            + friction_torque(rate, p.wheel_friction, p.friction_velocity) / inertia)
+
+
+@model_function
 def steering_step_model(angle, rate, driver_setpoint, driver_setpoint_rate, arm_stiffness,
                         arm_damping, motor_torque, road_feedback_torque, params_kernel, dt):
     """One semi-implicit (symplectic) Euler step of eq. 3.4.
@@ -470,18 +522,14 @@ def steering_step_model(angle, rate, driver_setpoint, driver_setpoint_rate, arm_
     >>> round(rate, 6), round(angle, 8)   # 1.42 N m / 0.142 kg m^2 for 1 ms; then the new rate
     (0.01, 1e-05)
     """
-    p = params_kernel
-    tau_h = arm_torque(arm_stiffness, arm_damping, driver_setpoint, driver_setpoint_rate,
-                       angle, rate)
-    tau_road = centering_torque(p.centering_stiffness, angle) + road_feedback_torque
-    # the automation's share after the one motor saturates on automation + road feedback
-    tau_a = saturate_motor_torque(motor_torque + tau_road, p.motor_torque_limit) - tau_road
-    inertia = p.wheel_inertia + p.arm_inertia
-    acc = (steering_acceleration(tau_a, tau_h, tau_road, inertia, p.wheel_damping, rate)
-           + friction_torque(rate, p.wheel_friction, p.friction_velocity) / inertia)
+    acc = wheel_acceleration_model(angle, rate, driver_setpoint, driver_setpoint_rate, arm_stiffness,
+                                   arm_damping, motor_torque, road_feedback_torque, params_kernel)
     new_rate = rate + dt * acc
     return angle + dt * new_rate, new_rate
 
+
+wheel_acceleration = wheel_acceleration_model.numeric
+"""numba-compiled :func:`wheel_acceleration_model`."""
 
 steering_step = steering_step_model.numeric
 """numba-compiled :func:`steering_step_model`: ``steering_step(angle, rate, driver_setpoint,

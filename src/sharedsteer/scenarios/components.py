@@ -114,9 +114,10 @@ class DriverComponent(Component):
     direct_feedthrough = False
     inputs = ("x", "y", "heading", "speed", "station", "lateral_offset", "steering_angle", "steering_rate",
               "driver_torque", "human_obstacles", "take_over_request", "beep", "engaged_symbol", "hit",
-              "yaw_rate")
+              "yaw_rate", "steering_acceleration")
+    # steering_acceleration None: the plant reports none (a device wheel), the driver differences the rate
     input_defaults = {"human_obstacles": (), "take_over_request": 0, "beep": 0, "engaged_symbol": 0, "hit": 0,
-                      "driver_torque": 0.0, "yaw_rate": 0.0}
+                      "driver_torque": 0.0, "yaw_rate": 0.0, "steering_acceleration": None}
     outputs = ("driver_setpoint", "driver_setpoint_rate", "arm_stiffness", "arm_damping", "button")
 
     def __init__(self, make_driver, *, period: float = 0.01, name: str = "driver"):
@@ -146,7 +147,8 @@ class DriverComponent(Component):
             lateral_offset=u["lateral_offset"], steering_angle=u["steering_angle"],
             steering_rate=u["steering_rate"], felt_torque=0.0, hand_torque=-u["driver_torque"], obstacles=seen,
             take_over_request=bool(u["take_over_request"]), beep=bool(u["beep"]),
-            engaged_symbol=bool(u["engaged_symbol"]), hit=bool(u["hit"]), yaw_rate=u["yaw_rate"])
+            engaged_symbol=bool(u["engaged_symbol"]), hit=bool(u["hit"]), yaw_rate=u["yaw_rate"],
+            steering_acceleration=u["steering_acceleration"])
         a = self.driver.act(obs)
         self._action = {"driver_setpoint": a.driver_setpoint, "driver_setpoint_rate": a.driver_setpoint_rate,
                         "arm_stiffness": a.arm_stiffness, "arm_damping": a.arm_damping, "button": int(a.button)}

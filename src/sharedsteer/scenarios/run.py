@@ -565,6 +565,8 @@ def build_run(scenario: Scenario | str, *, scheme: str = "manual", seed: int = 0
         drv = b.add(_synthetic_driver(s, params, driver_state))
         for port in ("x", "y", "heading", "speed", "steering_angle", "steering_rate", "driver_torque", "yaw_rate"):
             b.connect(f"plant.{port}", f"driver.{port}")
+        if "steering_acceleration" in plant.outputs:  # the virtual plant's; a device wheel has none
+            b.connect("plant.steering_acceleration", "driver.steering_acceleration")
         b.connect("road.station", "driver.station")
         b.connect("road.lateral_offset", "driver.lateral_offset")
         b.connect("world.human_obstacles", "driver.human_obstacles")

@@ -28,7 +28,7 @@ import numpy as np
 
 from sharedsteer.automation.torque import PIGains, pi_law_step
 from sharedsteer.models.rig import RIG
-from sharedsteer.models.steering import arm_torque, centering_torque, steering_step
+from sharedsteer.models.steering import arm_torque, centering_torque, steering_step, wheel_acceleration
 from sharedsteer.models.vehicle_dynamics import vehicle3dof_step as _vehicle3dof_step
 from sharedsteer.params import as_kernel, values
 from sharedsteer.sim.component import Component
@@ -44,6 +44,9 @@ N_STATE = 11
 # output vector layout (values at the end of the interval, torques of its last physics step)
 OUT_NAMES = ("x", "y", "heading", "lateral_speed", "yaw_rate", "steering_angle", "steering_rate",
              "road_wheel_angle", "automation_torque", "driver_torque", "centering_torque")
+# the virtual plant also reports the wheel's acceleration at the exchange instant (a device
+# wheel, ``hil.plant``, measures no acceleration and has no such output)
+VIRTUAL_OUT_NAMES = OUT_NAMES + ("steering_acceleration",)
 
 
 @numba.njit(cache=False)
@@ -122,6 +125,10 @@ def plant_advance(state, n_steps, dt, speed, driver_setpoint, driver_setpoint_ra
     out[8] = motor
     out[9] = _arm(arm_stiffness, arm_damping, theta_h_end, driver_setpoint_rate, state[ANGLE], state[RATE])
     out[10] = _centering(steer_kernel.centering_stiffness, state[ANGLE]) + road_feedback_torque
+    # the acceleration at the end of the interval, from the same state and the motor command
+    # held there (out[8]): consistent with the torques reported beside it
+    out[11] = wheel_acceleration(state[ANGLE], state[RATE], theta_h_end, driver_setpoint_rate, arm_stiffness,
+                                 arm_damping, motor, road_feedback_torque, steer_kernel)
 
 
 @dataclass(frozen=True)
@@ -150,7 +157,8 @@ class VehiclePlant(Component):
     Outputs
     -------
     x, y, heading, lateral_speed, yaw_rate, steering_angle, steering_rate, road_wheel_angle,
-    automation_torque, driver_torque, centering_torque, speed
+    automation_torque, driver_torque, centering_torque, steering_acceleration (rad/s^2, at the end of
+    the interval), speed
     """
 
     direct_feedthrough = False
@@ -158,7 +166,7 @@ class VehiclePlant(Component):
               "automation_setpoint", "automation_setpoint_rate", "automation_stiffness", "automation_integral_gain",
               "decoupled", "road_wheel_command", "road_feedback_torque")
     input_defaults = {name: 0.0 for name in inputs}
-    outputs = OUT_NAMES + ("speed",)
+    outputs = VIRTUAL_OUT_NAMES + ("speed",)
 
     def __init__(self, vehicle_params, steering_params, config: PlantConfig, *, initial_pose=(0.0, 0.0, 0.0),
                  period: float = 0.01, name: str = "plant"):
@@ -172,7 +180,7 @@ class VehiclePlant(Component):
         self._steer = as_kernel(steering_params)
         self.initial_pose = tuple(float(v) for v in initial_pose)
         self.state = np.zeros(N_STATE)
-        self._out = np.zeros(len(OUT_NAMES))
+        self._out = np.zeros(len(VIRTUAL_OUT_NAMES))
         self.reset(None)
 
     def reset(self, rng) -> None:
@@ -183,7 +191,7 @@ class VehiclePlant(Component):
         self._out[0:3] = self.initial_pose
 
     def _outputs(self):
-        d = dict(zip(OUT_NAMES, self._out.tolist()))
+        d = dict(zip(VIRTUAL_OUT_NAMES, self._out.tolist()))
         d["speed"] = self.config.speed
         return d
 
