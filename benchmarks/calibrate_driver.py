@@ -21,6 +21,11 @@ grid with per-target values, best); progress on stderr.
         --grid perception_latency=0.8,0.9,1.0 --workers 2
 
 With no ``--grid`` it evaluates the shipped defaults on the targets (the present calibration).
+
+``--hidden-while-entering`` calibrates under the other reading of the Chapter 3 obstacles: seen
+by the drivers only once they stop, at 1 s time to collision (3.2.6, "The obstacles were not
+visible to the drivers until one second time-to-collision"), instead of while they move in
+(3.2.2, the issue's reading and the shipped protocol's, ``visible_while_entering = true``).
 """
 
 from __future__ import annotations
@@ -63,9 +68,11 @@ def population(point: dict) -> DriverParams:
     return dataclasses.replace(base, two_point=dataclasses.replace(base.two_point, **tp), **rest)
 
 
-def manual_rows(chapter: int, participants: int, seeds, base: DriverParams) -> pd.DataFrame:
+def manual_rows(chapter: int, participants: int, seeds, base: DriverParams,
+                hidden_while_entering: bool = False) -> pd.DataFrame:
     """Obstacle rows of the Manual trials of ``participants`` participants of the chapter's study,
-    for each study seed (the participants of different seeds are different people)."""
+    for each study seed (the participants of different seeds are different people); with
+    ``hidden_while_entering`` the Chapter 3 obstacles are seen only once they stop."""
     rows = []
     for seed in seeds:
         with tempfile.TemporaryDirectory() as out:
@@ -73,7 +80,12 @@ def manual_rows(chapter: int, participants: int, seeds, base: DriverParams) -> p
             for t in expand(f"ch{chapter}", participants=participants, seed=seed):
                 if t.scheme != "manual":
                     continue
-                res = run_trial(dataclasses.asdict(t), out, driver_state=states.get(t.participant),
+                trial = dataclasses.asdict(t)
+                if hidden_while_entering and chapter == 3:
+                    overrides = dict(trial["scenario_overrides"] or {})
+                    overrides["obstacles"] = [{**o, "visible_while_entering": False} for o in overrides["obstacles"]]
+                    trial["scenario_overrides"] = overrides
+                res = run_trial(trial, out, driver_state=states.get(t.participant),
                                 driver_base=base)
                 states[t.participant] = res["driver_state"]
                 for r in res["obstacles"]:
@@ -85,9 +97,9 @@ def manual_rows(chapter: int, participants: int, seeds, base: DriverParams) -> p
 
 
 def evaluate(args) -> dict:
-    point, chapters, participants, seeds = args
+    point, chapters, participants, seeds, hidden_while_entering = args
     base = population(point)
-    frames = {ch: manual_rows(ch, participants[ch], seeds, base) for ch in chapters}
+    frames = {ch: manual_rows(ch, participants[ch], seeds, base, hidden_while_entering) for ch in chapters}
     per_target, error = [], 0.0
     for v in targets(chapters):
         # a target's chapter is the factor of its condition (fault: 2, automation_behavior: 3)
@@ -129,13 +141,15 @@ def main() -> None:
     ap.add_argument("--participants", type=int, default=2, help="Manual participants per chapter (default 2)")
     ap.add_argument("--seeds", default="0", help="study seeds whose participants are pooled, e.g. 0,1,2 (default 0)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--hidden-while-entering", action="store_true",
+                    help="Chapter 3 obstacles seen only once they stop (3.2.6), not while they move in")
     a = ap.parse_args()
     chapters = [int(c) for c in a.chapters.split(",")]
     # the protocols expand whole studies: Chapter 2 is within-subject (every participant drives
     # Manual Control), Chapter 3 between-subject (a quarter of them drive Manual)
     participants = {2: a.participants, 3: 4 * a.participants}
     seeds = [int(x) for x in a.seeds.split(",")]
-    grid = [(p, chapters, participants, seeds) for p in _grid(a.grid)]
+    grid = [(p, chapters, participants, seeds, a.hidden_while_entering) for p in _grid(a.grid)]
     start, results = time.perf_counter(), []
     with ProcessPoolExecutor(a.workers) as pool:
         futures = [pool.submit(evaluate, g) for g in grid]
@@ -145,7 +159,8 @@ def main() -> None:
                   f"({time.perf_counter() - start:.0f} s)", file=sys.stderr, flush=True)
     results.sort(key=lambda r: r["error"] if math.isfinite(r["error"]) else math.inf)
     print(json.dumps({"chapters": chapters, "participants": {2: a.participants, 3: a.participants},
-                      "seeds": seeds, "grid": results, "best": results[0]}, indent=1))
+                      "seeds": seeds, "hidden_while_entering": a.hidden_while_entering, "grid": results,
+                      "best": results[0]}, indent=1))
 
 
 if __name__ == "__main__":
