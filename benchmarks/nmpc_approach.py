@@ -35,13 +35,24 @@ VARIATIONS = {
 
 
 def _parse(text: str) -> tuple[str, dict]:
-    name, _, fields = text.partition("=")
+    """``NAME=FIELD:VALUE[,FIELD:VALUE]`` -> (NAME, {FIELD: value}); a one-line error otherwise."""
+    from sharedsteer.automation.ocp import NMPCSettings
+
+    fields = {f.name for f in dataclasses.fields(NMPCSettings)}
+    name, _, spec = text.partition("=")
     out = {}
-    for item in fields.split(","):
+    for item in spec.split(","):
         key, _, value = item.partition(":")
-        out[key] = {"true": True, "false": False}.get(value.lower(), None)
-        if out[key] is None:
-            out[key] = float(value)
+        if key not in fields:
+            raise SystemExit(f"--variation {text!r}: {key!r} is not an NMPCSettings field; one of "
+                             f"{', '.join(sorted(fields))}")
+        flag = {"true": True, "false": False}.get(value.lower())
+        try:
+            out[key] = flag if flag is not None else float(value)
+        except ValueError:
+            raise SystemExit(f"--variation {text!r}: {key} needs a number, true or false, got {value!r}") from None
+    if not name or not out:
+        raise SystemExit(f"--variation {text!r}: expected NAME=FIELD:VALUE[,FIELD:VALUE]")
     return name, out
 
 
