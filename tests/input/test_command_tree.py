@@ -35,7 +35,7 @@ NEW = {
     "rig": ["emulate"],
     "road": ["import", "export"],
     "scenario": ["run", "drive"],
-    "study": ["run", "status", "report", "validate", "power", "sweep", "session"],
+    "study": ["run", "status", "report", "validate", "trace", "power", "sweep", "session"],
     "wheel": ["list", "calibrate"],
 }
 
@@ -137,7 +137,7 @@ def test_an_unknown_command_lists_only_the_new_spellings(capsys):
     listed = re.search(r"\(choose from (.*)\)$", err.strip()).group(1)
     assert sorted(w.strip("'") for w in listed.split(", ")) == sorted(NEW)
     assert main(["study", "sweeep"]) == 2
-    assert "(choose from 'run', 'status', 'report', 'validate', 'power', 'sweep', 'session')" in capsys.readouterr().err
+    assert "(choose from 'run', 'status', 'report', 'validate', 'trace', 'power', 'sweep', 'session')" in capsys.readouterr().err
 
 
 def test_a_noun_alone_prints_its_help_and_exits_2(capsys):

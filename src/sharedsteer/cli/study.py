@@ -3,7 +3,7 @@
 ``run`` and ``status`` are defined here; the other verbs in their own modules, each adding itself
 to the ``study`` verbs through one function called from :func:`register`: ``report``
 (:mod:`~sharedsteer.cli.study_report`), ``validate`` (:mod:`~sharedsteer.cli.study_validate`),
-``power`` (:mod:`~sharedsteer.cli.study_power`), ``sweep`` (:mod:`~sharedsteer.cli.sweep`,
+``power`` (:mod:`~sharedsteer.cli.study_power`), ``trace`` (:mod:`~sharedsteer.cli.study_trace`), ``sweep`` (:mod:`~sharedsteer.cli.sweep`,
 formerly the top-level ``sharedsteer sweep``) and ``session`` (:mod:`~sharedsteer.cli.session`,
 formerly ``sharedsteer session``: a study with real participants).
 """
@@ -21,6 +21,7 @@ from sharedsteer.cli._study_options import add_executor_options, one_line_io_err
 from sharedsteer.cli.session import add_session
 from sharedsteer.cli.study_power import add_power
 from sharedsteer.cli.study_report import add_report
+from sharedsteer.cli.study_trace import add_trace
 from sharedsteer.cli.study_validate import add_validate
 from sharedsteer.cli.sweep import add_sweep
 
@@ -137,6 +138,7 @@ def register(sub) -> None:
 
     add_report(commands)
     add_validate(commands)
+    add_trace(commands)
     add_power(commands)
     add_sweep(commands)
     add_session(commands)

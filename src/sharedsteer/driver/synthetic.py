@@ -336,6 +336,8 @@ class DriverState:
     felt_stiffness: tuple = (0.0, 0.0)              # fading integrals of -tau' theta' and theta'^2:
     #                                                 the stiffness the external torque is felt to have
     last_wheel_and_torque: tuple | None = None      # (wheel angle, external torque) of the last step
+    conviction: float = 0.0                         # this step's conviction (0 going along .. 1 firm)
+    yield_level: float = 0.0                        # this step's yielding (0 .. 1): recorded, not read
 
 
 class SyntheticDriver:
@@ -843,6 +845,7 @@ class SyntheticDriver:
         # yielding: a trusting driver with no reason of its own lets the wheel go where it is
         # pushed: it stops correcting its path and its setpoint follows the wheel
         yield_level = (1.0 if s.following else s.trust) * (1.0 - conviction) * push
+        s.conviction, s.yield_level = conviction, yield_level  # for a trace (studies.trace); no rule reads them
         opposing = -felt * math.copysign(1.0, error) if abs(error) > math.radians(2.0) else 0.0
         opposing = max(opposing, 0.0)
         target = (1.0 - yield_level) * min(1.0, opposing / p.co_contraction_torque)

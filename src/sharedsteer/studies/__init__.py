@@ -1,7 +1,8 @@
 """Studies: protocols as data, their expansion into trials, and the runner that executes them
 serially, in a local process pool or on a Dask cluster (see ``docs/studies.md``); their results
 read back (:mod:`~sharedsteer.studies.results`), reported (:mod:`~sharedsteer.studies.report`),
-validated against the published ones (:mod:`~sharedsteer.studies.validate`) and the power of a
+validated against the published ones (:mod:`~sharedsteer.studies.validate`), one trial traced
+through the synthetic participant's internals (:mod:`~sharedsteer.studies.trace`) and the power of a
 design (:mod:`~sharedsteer.studies.power`).
 
 The trial function (``sharedsteer.studies.trial.run_trial``) is imported by dotted path in the

@@ -163,7 +163,8 @@ def obstacle_rows(trial: dict, scenario: Scenario, run: Run, result: RunResult) 
     return rows
 
 
-def run_trial(trial: dict, out_dir: str, *, driver_state=None, driver_base: DriverParams | None = None) -> dict:
+def run_trial(trial: dict, out_dir: str, *, driver_state=None, driver_base: DriverParams | None = None,
+              observe=None) -> dict:
     """Run one trial; write ``out_dir/logs/<run_id>.parquet``; return its result record.
 
     Parameters
@@ -178,6 +179,10 @@ def run_trial(trial: dict, out_dir: str, *, driver_state=None, driver_base: Driv
     driver_base
         The population's :class:`~sharedsteer.driver.synthetic.DriverParams` around which the
         participant is drawn (default: the documented defaults); calibration scripts pass theirs.
+    observe
+        Called with the built :class:`~sharedsteer.scenarios.run.Run` before it runs (None: not
+        called): how :func:`sharedsteer.studies.trace.trace_trial` records the driver's internals
+        without changing the trial.
 
     Returns
     -------
@@ -202,6 +207,8 @@ def run_trial(trial: dict, out_dir: str, *, driver_state=None, driver_base: Driv
                     driver_state=driver_state, planner=planner, **_build_overrides(overrides))
     if run.planner is not None:
         _PLANNERS[key] = run.planner  # reuse the compiled NMPC in this worker
+    if observe is not None:
+        observe(run)
     result = run.run()
     rows = obstacle_rows(trial, scenario, run, result)
     return {"run_id": run_id, "log": str(rel), "status": result.status, "obstacles": rows, "survey": None,
