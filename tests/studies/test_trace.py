@@ -85,3 +85,14 @@ def test_a_run_id_not_in_the_study_is_an_error_naming_some_that_are(tmp_path):
         trace_trial(tmp_path, "P09-T01")
     with pytest.raises(InputError, match="baseline run without a participant"):
         trace_trial(tmp_path, "AUTO-T01")
+
+
+def test_a_directory_of_real_participants_sessions_is_refused(tmp_path):
+    import json
+    import sqlite3
+
+    run_study("ch2", tmp_path, participants=1, seed=0, workers=1, trial_function=FAKE, progress=False)
+    with sqlite3.connect(tmp_path / "study.sqlite") as conn:  # the identity `study session` writes
+        conn.execute("UPDATE study SET value = ? WHERE key = 'kind'", (json.dumps("session"),))
+    with pytest.raises(InputError, match="real participants"):
+        trace_trial(tmp_path, "P01-T01")

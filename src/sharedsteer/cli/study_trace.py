@@ -22,7 +22,7 @@ def _trace(args) -> int:
     if res.reproduced:
         print("  the rerun reproduces the catalogued trial (hits and every metric)")
     else:
-        why = "" if res.model_matches else " (the study was run by another version of the model)"
+        why = "" if res.model_matches else " (the study was run by another model: another version or trial function)"
         print(f"  the rerun does NOT reproduce the catalogued trial{why}: the trace is of this code's model")
     if args.out:
         out = Path(args.out)

@@ -162,14 +162,18 @@ def trace_trial(study_dir: str | Path, run_id: str) -> TraceResult:
     Raises
     ------
     InputError
-        If the directory has no catalog, the run id is not in it (the message lists a few that
-        are), or the trial has no synthetic driver (a baseline run).
+        If the directory has no catalog or holds sessions of real participants, the run id is
+        not in it (the message lists a few that are), or the trial has no synthetic driver (a
+        baseline run).
     """
     # lazy: pandas costs 0.5 s at import (docs/architecture.md)
     import pandas as pd
 
     with closing(catalog.connect(study_dir)) as conn:
         identity = catalog.read_identity(conn)
+        if identity.get("kind") == "session":
+            raise InputError(f"{study_dir} holds sessions of real participants (sharedsteer study session): "
+                             f"there is no synthetic participant to trace; trace a virtual study's trial")
         row = conn.execute("SELECT spec, participant FROM trials WHERE run_id = ?", (str(run_id),)).fetchone()
         if row is None:
             some = [r[0] for r in conn.execute("SELECT run_id FROM trials WHERE participant IS NOT NULL "
