@@ -43,6 +43,9 @@ def test_a_trial_late_in_a_session_is_reproduced_from_the_carried_state(ch3_dir)
     joined = res.frame.merge(log[["time", "steering_angle"]], on="time", suffixes=("", "_log"))
     assert len(joined) > 0.9 * len(res.frame)
     assert (joined.steering_angle == joined.steering_angle_log).all()
+    merged = res.frame.merge(log[["time", "automation_setpoint"]], on="time", suffixes=("", "_log"))
+    assert merged.automation_setpoint.equals(merged.automation_setpoint_log)
+    assert res.frame.automation_setpoint.notna().mean() > 0.9
     # the decisions it records are within their ranges, and a coupled automation was felt
     for col in ("conviction", "yield_level", "grip", "trust", "co_contraction"):
         assert res.frame[col].between(0.0, 1.0).all(), col

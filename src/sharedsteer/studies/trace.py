@@ -26,6 +26,7 @@ from typing import Any
 
 from sharedsteer.analysis.figures import pyplot
 from sharedsteer.errors import InputError
+from sharedsteer.sim.log import read_log
 from sharedsteer.studies import catalog
 from sharedsteer.studies.runner import DEFAULT_TRIAL_FUNCTION, model_fingerprint
 from sharedsteer.studies.trial import run_trial
@@ -55,8 +56,12 @@ TRACE_COLUMNS = {
     "learnt_stiffness": "N m/rad, how stiff the driver has learnt the torque to be",
     "evidence": "largest accumulated evidence of a collision course (commits at 1)",
     "obstacles_in_view": "number of obstacles the driver sees",
+    "automation_setpoint": "rad, theta_A, from the rerun's log at the same instant",
+    "automation_torque": "N m, the motor's torque at the wheel, from the rerun's log",
 }
 """Columns of a trace (one row per driver step) with their units."""
+
+_FROM_LOG = ("automation_setpoint", "automation_torque")
 
 
 @dataclass(frozen=True)
@@ -199,8 +204,14 @@ def trace_trial(study_dir: str | Path, run_id: str) -> TraceResult:
         for t in earlier:
             state = run_trial(t, tmp, driver_state=state)["driver_state"]
         result = run_trial(trial, tmp, driver_state=state, observe=_recorder(rows))
+        logged = read_log(Path(tmp) / result["log"]).data
     obstacles = result["obstacles"]
-    return TraceResult(run_id=str(run_id), frame=pd.DataFrame(rows, columns=list(TRACE_COLUMNS)),
+    frame = pd.DataFrame(rows, columns=[c for c in TRACE_COLUMNS if c not in _FROM_LOG])
+    # the automation's side of the same instants: the log samples every exchange, the driver acts
+    # on the same ticks, so the times are the same floats
+    frame = pd.merge_asof(frame, logged[["time", *_FROM_LOG]].sort_values("time"), on="time",
+                          direction="nearest", tolerance=1e-9)
+    return TraceResult(run_id=str(run_id), frame=frame[list(TRACE_COLUMNS)],
                        obstacles=obstacles, catalog_obstacles=catalogued,
                        reproduced=bool(catalogued) and _same(obstacles, catalogued),
                        model_matches=identity.get("model") == model_fingerprint(DEFAULT_TRIAL_FUNCTION))
@@ -208,7 +219,7 @@ def trace_trial(study_dir: str | Path, run_id: str) -> TraceResult:
 
 def trace_figure(trace: TraceResult):
     """Four panels against time: the vehicle's and the intended offset; the wheel, the driver's
-    setpoint and the wheel the torque leads to; the external torque and the conviction; the arm's
+    setpoint, the automation's and the wheel the torque leads to; the external torque and the conviction; the arm's
     stiffness with the steps the driver goes along shaded.
 
     Returns
@@ -223,6 +234,7 @@ def trace_figure(trace: TraceResult):
     axes[0].set_ylabel("lateral offset (m)")
     axes[1].plot(t, f["steering_angle"], label="wheel")
     axes[1].plot(t, f["driver_setpoint"], label="driver setpoint")
+    axes[1].plot(t, f["automation_setpoint"], "-.", lw=0.8, label="automation setpoint")
     axes[1].plot(t, f["led_wheel_angle"], ":", label="where the torque leads")
     axes[1].set_ylabel("angle (rad)")
     axes[2].plot(t, f["external_torque"], label="external torque (N m)")
