@@ -219,7 +219,8 @@ def trace_trial(study_dir: str | Path, run_id: str) -> TraceResult:
 
 def trace_figure(trace: TraceResult):
     """Four panels against time: the vehicle's and the intended offset; the wheel, the driver's
-    setpoint, the automation's and the wheel the torque leads to; the external torque and the conviction; the arm's
+    setpoint, the automation's and the wheel the torque leads to; the external torque and the
+    conviction (once the driver has reacted to a torque); the arm's
     stiffness with the steps the driver goes along shaded.
 
     Returns
@@ -239,7 +240,8 @@ def trace_figure(trace: TraceResult):
     axes[1].set_ylabel("angle (rad)")
     axes[2].plot(t, f["external_torque"], label="external torque (N m)")
     ax2 = axes[2].twinx()
-    ax2.plot(t, f["conviction"], color="0.4", lw=0.8, label="conviction")
+    # the conviction decides nothing until the driver has reacted to a torque: drawn from then on
+    ax2.plot(t, f["conviction"].where(f["torque_reacted"] > 0), color="0.4", lw=0.8, label="conviction")
     ax2.set_ylim(-0.05, 1.05)
     ax2.set_ylabel("conviction")
     axes[2].set_ylabel("torque (N m)")
