@@ -419,11 +419,11 @@ def test_an_obstacle_beside_the_lane_does_not_draw_the_driver_towards_it():
     for k in range(200):
         d.act(_obs(k * 0.01, 100.0 + k * 0.1, obstacles=(o,)))
     assert not d.state.avoiding  # its course clears: no evidence, no evasion
-    assert d._intended_offset(140.0) == pytest.approx(0.0)
+    assert d.intended_offset(140.0) == pytest.approx(0.0)
     # committed to it anyway (say, on the right), the passing offset never moves towards it
     plan = d._plan_evasion(_obs(2.0, 120.0), o)
     d.state.avoiding[0] = plan
-    assert plan[1] <= 0.0 and d._intended_offset(140.0) <= 0.0
+    assert plan[1] <= 0.0 and d.intended_offset(140.0) <= 0.0
 
 
 def test_a_sudden_large_correction_is_carried_out_at_the_hand_speed_limit():

@@ -337,6 +337,7 @@ class DriverState:
     #                                                 the stiffness the external torque is felt to have
     last_wheel_and_torque: tuple | None = None      # (wheel angle, external torque) of the last step
     conviction: float = 0.0                         # this step's conviction (0 going along .. 1 firm)
+    led_wheel_angle: float = 0.0                    # this step's wheel angle the torque leads to (rad)
     yield_level: float = 0.0                        # this step's yielding (0 .. 1): recorded, not read
 
 
@@ -633,10 +634,22 @@ class SyntheticDriver:
         back = max(math.pi * v * math.sqrt(abs(target - self.lane_offset) / (2.0 * a)), 1.0)
         return (side, target, obs.station, o.station, ramp_end, leave, obs.lateral_offset, back)
 
-    def _intended_offset(self, station: float) -> float:
-        """The driver's intended lateral offset at ``station``: its lane, bent around the obstacles
-        it has committed to avoid (the planned swerve to the passing offset, held until the rear
-        has passed, and the planned return; the largest bend wins where two overlap)."""
+    def intended_offset(self, station: float) -> float:
+        """The driver's intended lateral offset (m, left positive) at ``station`` (m): its lane,
+        bent around the obstacles it has committed to avoid (the planned swerve to the passing
+        offset, held until the rear has passed, and the planned return; the largest bend wins
+        where two overlap). Public for a trace (``studies.trace``); the steering law reads it.
+
+        Parameters
+        ----------
+        station : float
+            Station along the centerline (m).
+
+        Returns
+        -------
+        float
+            Lateral offset (m, left positive).
+        """
         best = 0.0
         for side, target, start, o_station, ramp_end, leave, start_off, back in self.state.avoiding.values():
             if station <= ramp_end:
@@ -790,8 +803,8 @@ class SyntheticDriver:
         tp = p.two_point
         far = max(tp.far_distance_min, tp.far_time * obs.speed)
         near_station, far_station = obs.station + tp.near_distance, obs.station + far
-        near_x, near_y = self.centerline.to_cartesian_point(near_station, self._intended_offset(near_station))
-        far_x, far_y = self.centerline.to_cartesian_point(far_station, self._intended_offset(far_station))
+        near_x, near_y = self.centerline.to_cartesian_point(near_station, self.intended_offset(near_station))
+        far_x, far_y = self.centerline.to_cartesian_point(far_station, self.intended_offset(far_station))
         near = visual_angle(near_x, near_y, obs.x, obs.y, obs.heading)
         farang = visual_angle(far_x, far_y, obs.x, obs.y, obs.heading)
         intended, _ = two_point_step(s.two_point, near, farang, dt, tp)
@@ -815,7 +828,7 @@ class SyntheticDriver:
             return self._led_path_passes(obs, led, o, side)
 
         def plan_clears(o):
-            return abs(self._intended_offset(o.station) - o.lateral_offset) > o.half_width + self.half_width + margin
+            return abs(self.intended_offset(o.station) - o.lateral_offset) > o.half_width + self.half_width + margin
 
         # an obstacle it is steering round is cleared only on the side of its own plan (a torque
         # taking it the other way round, at the vehicle's limit, is a conflict, not a way out);
@@ -831,7 +844,7 @@ class SyntheticDriver:
         road_to = min([horizon] + [o.station + o.half_width - obs.station for o in ahead])
         lo, hi = arc_offset_range(obs.lateral_offset, *led, 0.0, road_to, horizon)
         on_road = lo - self.half_width >= self.drivable_edges[0] and hi + self.half_width <= self.drivable_edges[1]
-        departure = abs(arc_offset(obs.lateral_offset, *led, horizon) - self._intended_offset(obs.station + horizon))
+        departure = abs(arc_offset(obs.lateral_offset, *led, horizon) - self.intended_offset(obs.station + horizon))
         unexplained = (1.0 - s.trust) * min(departure / p.conflict_tolerance, 1.0)
         s.following = s.torque_reacted and (s.handed_over or (bool(ahead) and on_road and not into and not against))
         if not on_road or against or any(plan_clears(o) for o in into) or (steering_round and not own):
@@ -845,7 +858,8 @@ class SyntheticDriver:
         # yielding: a trusting driver with no reason of its own lets the wheel go where it is
         # pushed: it stops correcting its path and its setpoint follows the wheel
         yield_level = (1.0 if s.following else s.trust) * (1.0 - conviction) * push
-        s.conviction, s.yield_level = conviction, yield_level  # for a trace (studies.trace); no rule reads them
+        # for a trace (studies.trace), the step's decision as made; no rule reads them
+        s.conviction, s.yield_level, s.led_wheel_angle = conviction, yield_level, led_wheel
         opposing = -felt * math.copysign(1.0, error) if abs(error) > math.radians(2.0) else 0.0
         opposing = max(opposing, 0.0)
         target = (1.0 - yield_level) * min(1.0, opposing / p.co_contraction_torque)

@@ -109,9 +109,9 @@ def _recorder(rows: list):
                 "conviction": s.conviction, "yield_level": s.yield_level, "trust": s.trust,
                 "co_contraction": s.co_contraction, "grip": s.grip, "arm_stiffness": a.arm_stiffness,
                 "arm_damping": a.arm_damping, "held_load": s.held_load, "driver_setpoint": a.driver_setpoint,
-                "intended_offset": driver._intended_offset(obs.station), "evasions": len(s.avoiding),
+                "intended_offset": driver.intended_offset(obs.station), "evasions": len(s.avoiding),
                 "evasion_side": plan[0] if plan else 0.0, "passing_offset": plan[1] if plan else math.nan,
-                "led_wheel_angle": driver._torque_led_course(obs)[2],
+                "led_wheel_angle": s.led_wheel_angle,
                 "learnt_stiffness": driver.felt_automation_stiffness(),
                 "evidence": max(s.evidence.values(), default=0.0), "obstacles_in_view": len(obs.obstacles),
             })
